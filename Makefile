@@ -1,0 +1,40 @@
+# The two commands a new user needs: `make demo` and `make test`. Both set up what they need.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+export MUJOCO_GL ?= egl
+
+.PHONY: demo demo-quick test lint bench setup clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e '.[dev]'
+	@# Off-screen rendering needs Debian's Mesa EGL; install it where we may (root, apt).
+	@if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null && ! dpkg -s libegl-mesa0 libgl1-mesa-dri libegl1 >/dev/null 2>&1; then \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libegl1 libegl-mesa0 libgl1-mesa-dri >/dev/null || \
+	  echo "note: could not install Mesa EGL; renders will be replaced by a note"; fi
+	touch $(STAMP)
+
+setup: $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/talos-sts demo --out results/demo
+
+demo-quick: $(STAMP)
+	$(BIN)/talos-sts demo --quick --out results/demo-quick
+
+lint: $(STAMP)
+	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff format --check src tests benchmarks
+	$(BIN)/mypy
+
+test: lint
+	$(BIN)/pytest
+
+bench: $(STAMP)
+	BENCH_OUT=$${BENCH_OUT:-results/bench} $(BIN)/python benchmarks/bench.py
+
+clean:
+	rm -rf $(VENV) results build *.egg-info

@@ -1,0 +1,35 @@
+"""The package's own exceptions. Every message says what was wrong and how to fix it."""
+
+from __future__ import annotations
+
+
+class TalosStsError(Exception):
+    """Base class of every error raised on purpose by talos-sts."""
+
+
+class ConfigError(TalosStsError, ValueError):
+    """A configuration value is out of range, of the wrong type, or unknown."""
+
+
+class ModelError(TalosStsError):
+    """The TALOS model could not be found, loaded or compiled."""
+
+
+class TrajectoryError(TalosStsError, ValueError):
+    """A joint-target trajectory or a force profile is malformed (shape, NaN, missing joints)."""
+
+
+class MotionFileError(TalosStsError, ValueError):
+    """A motion-capture file is malformed, truncated, or lacks the landmarks the angles need."""
+
+
+class SimulationError(TalosStsError):
+    """A rollout diverged or produced non-finite values."""
+
+
+class SolverError(TalosStsError, ValueError):
+    """A solver name or solver option is invalid, or a checkpoint cannot be resumed."""
+
+
+class RenderError(TalosStsError):
+    """Off-screen rendering is not available (no EGL/OSMesa) or failed."""
