@@ -1,0 +1,199 @@
+"""The one module that steps MuJoCo: serial and batched (threaded) rollouts of the scene.
+
+Controls are open loop and precomputed: joint position targets [rad] for every step, and the
+pull magnitude [N] per hand for every step. ``mujoco.rollout`` runs a whole batch of candidate
+pulls in C threads with no Python per step; the serial path is the same physics stepped from
+Python, kept as the reference the batched path is tested against.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from dataclasses import dataclass
+
+import mujoco
+import mujoco.rollout
+import numpy as np
+from numpy.typing import NDArray
+
+from talos_sts.errors import SimulationError, TrajectoryError
+from talos_sts.scene import TalosScene
+
+log = logging.getLogger(__name__)
+
+STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+
+@dataclass(frozen=True)
+class RolloutResult:
+    """Time series of one batch of rollouts.
+
+    ``time`` (T,) [s] after each step; ``sensordata`` (N, T, nsensordata); ``qpos`` (N, T, nq);
+    ``qvel`` (N, T, nv); ``ctrl`` (N, T, nu) as applied. ``diverged`` (N,) marks rollouts whose
+    state went non-finite or exploded (their series are not meaningful).
+    """
+
+    time: NDArray[np.float64]
+    sensordata: NDArray[np.float64]
+    qpos: NDArray[np.float64]
+    qvel: NDArray[np.float64]
+    ctrl: NDArray[np.float64]
+    diverged: NDArray[np.bool_]
+
+    @property
+    def n(self) -> int:
+        return int(self.sensordata.shape[0])
+
+    def take(self, i: int) -> RolloutResult:
+        """Rollout ``i`` of the batch, as a batch of one."""
+        s = slice(i, i + 1)
+        return RolloutResult(
+            self.time,
+            self.sensordata[s],
+            self.qpos[s],
+            self.qvel[s],
+            self.ctrl[s],
+            self.diverged[s],
+        )
+
+
+def default_threads() -> int:
+    return max(1, os.cpu_count() or 1)
+
+
+class Simulator:
+    """Runs rollouts of a compiled :class:`TalosScene`. Reuse one: it keeps its thread pool.
+
+    Args:
+        scene: the compiled scene.
+        nthread: rollout threads (default: all cores). ``nthread=1`` runs on the caller.
+    """
+
+    def __init__(self, scene: TalosScene, nthread: int | None = None) -> None:
+        self.scene = scene
+        self.model = scene.model
+        self.nthread = nthread or default_threads()
+        self._datas = [mujoco.MjData(self.model) for _ in range(self.nthread)]
+        self._pool = mujoco.rollout.Rollout(nthread=self.nthread if self.nthread > 1 else 0)
+        self._nstate = mujoco.mj_stateSize(self.model, STATE_SPEC)
+
+    def close(self) -> None:
+        self._pool.close()
+
+    def __enter__(self) -> Simulator:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def initial_state(self, qpos: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+        """Full physics state (nstate,) at rest in ``qpos`` (default: seated)."""
+        d = mujoco.MjData(self.model)
+        d.qpos[:] = self.scene.seated_qpos if qpos is None else qpos
+        mujoco.mj_forward(self.model, d)
+        state = np.empty(self._nstate)
+        mujoco.mj_getState(self.model, d, state, STATE_SPEC)
+        return state
+
+    def controls(
+        self, joint_targets: NDArray[np.float64], hand_force: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """Stack controls (N, T, nu) from targets (T, n_joints) [rad] and pulls (N, T, 2) [N]."""
+        sc = self.scene
+        targets = np.asarray(joint_targets, dtype=float)
+        force = np.asarray(hand_force, dtype=float)
+        if force.ndim == 2:
+            force = force[None]
+        if targets.ndim != 2 or targets.shape[1] != sc.n_joints:
+            raise TrajectoryError(
+                f"joint targets must have shape (steps, {sc.n_joints}); got {targets.shape}"
+            )
+        if force.ndim != 3 or force.shape[2] != 2 or force.shape[1] != targets.shape[0]:
+            raise TrajectoryError(
+                f"hand force must have shape (N, {targets.shape[0]}, 2) [N] to match the "
+                f"targets' {targets.shape[0]} steps; got {force.shape}"
+            )
+        for what, arr in (("joint targets", targets), ("hand force", force)):
+            if not np.all(np.isfinite(arr)):
+                raise TrajectoryError(f"{what} contain NaN or inf; fix or drop those samples")
+        n, t = force.shape[0], targets.shape[0]
+        ctrl = np.empty((n, t, sc.nu))
+        ctrl[:, :, : sc.n_joints] = targets[None]
+        ctrl[:, :, sc.n_joints :] = force
+        return ctrl
+
+    def rollout(
+        self,
+        joint_targets: NDArray[np.float64],
+        hand_force: NDArray[np.float64],
+        initial_state: NDArray[np.float64] | None = None,
+    ) -> RolloutResult:
+        """Batched rollouts: one per candidate pull, all in C threads.
+
+        Args:
+            joint_targets: (T, n_joints) position targets [rad], one row per step.
+            hand_force: (N, T, 2) or (T, 2) pull magnitude [N] per hand (left, right).
+            initial_state: (nstate,) full physics state; default: seated at rest.
+        """
+        ctrl = self.controls(joint_targets, hand_force)
+        state0 = self.initial_state() if initial_state is None else initial_state
+        n = ctrl.shape[0]
+        state, sens = self._pool.rollout(
+            self.model,
+            self._datas,
+            np.broadcast_to(state0, (n, state0.size)).copy(),
+            ctrl,
+            control_spec=mujoco.mjtState.mjSTATE_CTRL,
+        )
+        return self._result(state, sens, ctrl)
+
+    def rollout_serial(
+        self,
+        joint_targets: NDArray[np.float64],
+        hand_force: NDArray[np.float64],
+        initial_state: NDArray[np.float64] | None = None,
+    ) -> RolloutResult:
+        """The same as :meth:`rollout`, stepped from Python (reference; slow)."""
+        ctrl = self.controls(joint_targets, hand_force)
+        state0 = self.initial_state() if initial_state is None else initial_state
+        n, t, _ = ctrl.shape
+        state = np.empty((n, t, self._nstate))
+        sens = np.empty((n, t, self.model.nsensordata))
+        d = mujoco.MjData(self.model)
+        for i in range(n):
+            mujoco.mj_resetData(self.model, d)
+            mujoco.mj_setState(self.model, d, state0, STATE_SPEC)
+            for k in range(t):
+                d.ctrl[:] = ctrl[i, k]
+                mujoco.mj_step(self.model, d)
+                mujoco.mj_getState(self.model, d, state[i, k], STATE_SPEC)
+                sens[i, k] = d.sensordata
+        return self._result(state, sens, ctrl)
+
+    def _result(
+        self, state: NDArray[np.float64], sens: NDArray[np.float64], ctrl: NDArray[np.float64]
+    ) -> RolloutResult:
+        m = self.model
+        # FULLPHYSICS layout: time, qpos, qvel, act, history..., so slice by sizes.
+        time = state[0, :, 0].copy()
+        qpos = state[:, :, 1 : 1 + m.nq]
+        qvel = state[:, :, 1 + m.nq : 1 + m.nq + m.nv]
+        bad = ~np.all(np.isfinite(state), axis=(1, 2)) | ~np.all(np.isfinite(sens), axis=(1, 2))
+        # A rollout whose base flew off (> 5 m) or spins wildly is numerically meaningless.
+        with np.errstate(invalid="ignore"):
+            bad |= np.nanmax(np.abs(qpos[:, :, :3]), axis=(1, 2)) > 5.0
+            bad |= np.nanmax(np.abs(qvel), axis=(1, 2)) > 1e3
+        if bad.any():
+            log.warning("%d of %d rollouts diverged", int(bad.sum()), bad.size)
+        return RolloutResult(time, sens, qpos, qvel, ctrl, bad)
+
+
+def check_finite(result: RolloutResult) -> None:
+    """Raise :class:`SimulationError` if any rollout of ``result`` diverged."""
+    if result.diverged.any():
+        idx = np.flatnonzero(result.diverged).tolist()
+        raise SimulationError(
+            f"rollouts {idx} diverged (non-finite or exploding state); lower the timestep, "
+            "the gains or the pull"
+        )
