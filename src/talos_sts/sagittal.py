@@ -40,7 +40,9 @@ def talos_targets_from_sagittal(
 
     ``ankle_offset`` [rad] is added to TALOS's ankle pitch so that a human standing upright maps
     to TALOS standing balanced: with straight legs TALOS's centre of mass is about 8 cm ahead of
-    its ankles, so it must lean back slightly (``TalosScene.standing_ankle_offset``).
+    its ankles, so it must lean back slightly (``TalosScene.standing_ankle_offset``). It is
+    scaled by the knee's extension, ``clip(1 - knee / 90 deg, 0, 1)``, so it vanishes when
+    seated (knees at 90 degrees or more) and applies fully when the legs are straight.
 
     Returns a dict joint name -> array of the inputs' shape for the 16 joints the motion drives
     (legs, torso pitch, arms); every other joint keeps its held value.
@@ -48,12 +50,13 @@ def talos_targets_from_sagittal(
     a, k, h, tr, s, e = (
         np.asarray(v, dtype=float) for v in (ankle, knee, hip, trunk, shoulder, elbow)
     )
-    pelvis_pitch = a - ankle_offset - k + h
+    offset = ankle_offset * np.clip(1.0 - k / (math.pi / 2), 0.0, 1.0)
+    pelvis_pitch = a - offset - k + h
     out: dict[str, NDArray[np.float64]] = {}
     for side in ("left", "right"):
         out[f"leg_{side}_3_joint"] = -h
         out[f"leg_{side}_4_joint"] = k
-        out[f"leg_{side}_5_joint"] = ankle_offset - a
+        out[f"leg_{side}_5_joint"] = offset - a
     out["torso_2_joint"] = tr - pelvis_pitch
     half_pi = np.full_like(s, math.pi / 2)
     out["arm_left_1_joint"] = -half_pi

@@ -84,10 +84,12 @@ class SceneConfig:
     # How far the seat's front edge is behind the knee [m] (thighs overhang the edge a little).
     seat_front_behind_knee: float = 0.12
     # Feet a little behind the knees, as people place them to rise: shank tilted back [deg].
-    shank_tilt_deg: float = 10.0
-    # Arms reaching forward to the helper's hands (human-style sagittal angles) [deg].
-    seated_shoulder_flexion_deg: float = 70.0
-    seated_elbow_flexion_deg: float = 20.0
+    shank_tilt_deg: float = 15.0
+    # Arms reaching forward and down to the helper's hands (human-style sagittal angles) [deg].
+    # Not higher: TALOS's arms weigh 9.5 kg each and its torso pitch gives only 78 N m; with
+    # the arms held horizontal gravity alone needs 78 N m there and the trunk folds forward.
+    seated_shoulder_flexion_deg: float = 20.0
+    seated_elbow_flexion_deg: float = 30.0
     timestep: float = 0.002
     friction: float = 1.0
     hand_force_max: float = 600.0  # [N] per hand; the pull actuator's ctrl range
@@ -686,23 +688,23 @@ def _add_actuators(spec: mujoco.MjSpec, config: SceneConfig, joint_names: tuple[
 
 def _add_sensors(spec: mujoco.MjSpec) -> list[str]:
     S = mujoco.mjtSensor
-    O = mujoco.mjtObj
+    OBJ = mujoco.mjtObj
     items: list[tuple[str, int, int, str]] = [
-        ("head_pos", S.mjSENS_FRAMEPOS, O.mjOBJ_SITE, "head"),
-        ("torso_vel", S.mjSENS_FRAMELINVEL, O.mjOBJ_SITE, "torso"),
-        ("base_pos", S.mjSENS_FRAMEPOS, O.mjOBJ_SITE, "base"),
-        ("base_quat", S.mjSENS_FRAMEQUAT, O.mjOBJ_SITE, "base"),
-        ("com_pos", S.mjSENS_SUBTREECOM, O.mjOBJ_BODY, "base_link"),
-        ("seat_touch", S.mjSENS_TOUCH, O.mjOBJ_SITE, "seat_top"),
+        ("head_pos", S.mjSENS_FRAMEPOS, OBJ.mjOBJ_SITE, "head"),
+        ("torso_vel", S.mjSENS_FRAMELINVEL, OBJ.mjOBJ_SITE, "torso"),
+        ("base_pos", S.mjSENS_FRAMEPOS, OBJ.mjOBJ_SITE, "base"),
+        ("base_quat", S.mjSENS_FRAMEQUAT, OBJ.mjOBJ_SITE, "base"),
+        ("com_pos", S.mjSENS_SUBTREECOM, OBJ.mjOBJ_BODY, "base_link"),
+        ("seat_touch", S.mjSENS_TOUCH, OBJ.mjOBJ_SITE, "seat_top"),
     ]
     for side in SIDES:
         items += [
-            (f"foot_{side}_pos", S.mjSENS_FRAMEPOS, O.mjOBJ_SITE, f"sole_{side}"),
-            (f"foot_{side}_xaxis", S.mjSENS_FRAMEXAXIS, O.mjOBJ_SITE, f"sole_{side}"),
-            (f"foot_{side}_touch", S.mjSENS_TOUCH, O.mjOBJ_SITE, f"sole_{side}"),
-            (f"hand_{side}_pos", S.mjSENS_FRAMEPOS, O.mjOBJ_SITE, f"hand_{side}"),
-            (f"pull_{side}_dir", S.mjSENS_FRAMEZAXIS, O.mjOBJ_SITE, f"pull_{side}"),
-            (f"pull_{side}_force", S.mjSENS_ACTUATORFRC, O.mjOBJ_ACTUATOR, f"pull_{side}"),
+            (f"foot_{side}_pos", S.mjSENS_FRAMEPOS, OBJ.mjOBJ_SITE, f"sole_{side}"),
+            (f"foot_{side}_xaxis", S.mjSENS_FRAMEXAXIS, OBJ.mjOBJ_SITE, f"sole_{side}"),
+            (f"foot_{side}_touch", S.mjSENS_TOUCH, OBJ.mjOBJ_SITE, f"sole_{side}"),
+            (f"hand_{side}_pos", S.mjSENS_FRAMEPOS, OBJ.mjOBJ_SITE, f"hand_{side}"),
+            (f"pull_{side}_dir", S.mjSENS_FRAMEZAXIS, OBJ.mjOBJ_SITE, f"pull_{side}"),
+            (f"pull_{side}_force", S.mjSENS_ACTUATORFRC, OBJ.mjOBJ_ACTUATOR, f"pull_{side}"),
         ]
     for name, stype, otype, obj in items:
         s = spec.add_sensor()

@@ -1,0 +1,246 @@
+"""Joint-target trajectories (time x joints) and hand-force profiles: types, CSV I/O, checks.
+
+A trajectory CSV has a ``time`` column [s] then TALOS joint-name columns [rad]. It must hold the
+16 joints that a sit-to-stand drives (``DRIVEN_JOINTS``); any other TALOS joint it omits is held
+at its seated value (head, torso yaw, hip yaw/roll, ankle roll, wrists, grippers). A force CSV has
+columns ``time`` [s], ``force_left`` and ``force_right`` [N] (a ``phase`` column is allowed and
+ignored), the format ``talos-sts optimize`` writes as ``force_profile.csv``.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from talos_sts.errors import TrajectoryError
+from talos_sts.sagittal import talos_targets_from_sagittal
+from talos_sts.scene import TalosScene
+
+DRIVEN_JOINTS: tuple[str, ...] = tuple(
+    [f"leg_{s}_{i}_joint" for s in ("left", "right") for i in (3, 4, 5)]
+    + ["torso_2_joint"]
+    + [f"arm_{s}_{i}_joint" for s in ("left", "right") for i in (1, 2, 3, 4)]
+)
+FORCE_COLUMNS = ("time", "force_left", "force_right")
+
+
+@dataclass(frozen=True)
+class JointTrajectory:
+    """Joint targets over time: ``time`` (K,) [s] increasing, ``values`` (K, J) [rad]."""
+
+    time: NDArray[np.float64]
+    joint_names: tuple[str, ...]
+    values: NDArray[np.float64]
+    source: str = "<memory>"
+
+    def __post_init__(self) -> None:
+        t = np.asarray(self.time, dtype=float)
+        v = np.asarray(self.values, dtype=float)
+        where = f"trajectory {self.source}"
+        if t.ndim != 1 or t.size < 2:
+            raise TrajectoryError(f"{where}: needs at least 2 time samples; got {t.size}")
+        if v.shape != (t.size, len(self.joint_names)):
+            raise TrajectoryError(
+                f"{where}: values must have shape (time, joints) = "
+                f"({t.size}, {len(self.joint_names)}); got {v.shape}"
+            )
+        if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
+            raise TrajectoryError(f"{where}: time must be finite and strictly increasing")
+        bad = [
+            n for n, col in zip(self.joint_names, v.T, strict=True) if not np.all(np.isfinite(col))
+        ]
+        if bad:
+            raise TrajectoryError(
+                f"{where}: NaN or inf in {', '.join(bad)}; fill the gaps before simulating"
+            )
+
+    @property
+    def duration(self) -> float:
+        return float(self.time[-1] - self.time[0])
+
+    def check_joints(self, scene: TalosScene) -> None:
+        """Raise if a joint is unknown to TALOS or a driven joint is missing."""
+        unknown = [n for n in self.joint_names if n not in scene.joint_names]
+        if unknown:
+            raise TrajectoryError(
+                f"trajectory {self.source}: unknown joints {', '.join(unknown)}; "
+                f"TALOS joints are {', '.join(scene.joint_names)}"
+            )
+        missing = [n for n in DRIVEN_JOINTS if n not in self.joint_names]
+        if missing:
+            raise TrajectoryError(
+                f"trajectory {self.source}: missing joints {', '.join(missing)}; a sit-to-stand "
+                f"trajectory must give {', '.join(DRIVEN_JOINTS)}"
+            )
+
+    def targets_at(self, scene: TalosScene, times: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Full target matrix (len(times), n_joints) [rad], linearly interpolated; the
+        trajectory's last sample is held after its end, joints it omits keep seated values."""
+        self.check_joints(scene)
+        held = scene.targets_of(scene.seated_qpos)
+        out = np.tile(held, (times.size, 1))
+        t = np.asarray(times, dtype=float) + self.time[0]
+        for j, name in enumerate(self.joint_names):
+            out[:, scene.joint_index(name)] = np.interp(t, self.time, self.values[:, j])
+        lo, hi = scene.joint_ranges.T
+        return np.clip(out, lo, hi)
+
+    def to_csv(self, path: Path) -> None:
+        _write_csv(path, ("time", *self.joint_names), np.column_stack([self.time, self.values]))
+
+
+def read_trajectory_csv(path: Path) -> JointTrajectory:
+    """Read a trajectory CSV (``time`` then joint-name columns, radians)."""
+    header, data = _read_csv(Path(path))
+    if header[0] != "time":
+        raise TrajectoryError(f"{path}: the first column must be 'time' [s]; got {header[0]!r}")
+    return JointTrajectory(data[:, 0], tuple(header[1:]), data[:, 1:], source=str(path))
+
+
+@dataclass(frozen=True)
+class ForceProfile:
+    """Pull magnitude per hand over time: ``time`` (K,) [s], ``force`` (K, 2) [N] (left, right)."""
+
+    time: NDArray[np.float64]
+    force: NDArray[np.float64]
+    source: str = "<memory>"
+
+    def __post_init__(self) -> None:
+        where = f"force profile {self.source}"
+        if self.time.ndim != 1 or self.force.shape != (self.time.size, 2):
+            raise TrajectoryError(
+                f"{where}: force must have shape (time, 2); got {self.force.shape}"
+            )
+        if not (np.all(np.isfinite(self.time)) and np.all(np.isfinite(self.force))):
+            raise TrajectoryError(f"{where}: NaN or inf values; fix those samples")
+        if self.time.size > 1 and np.any(np.diff(self.time) <= 0):
+            raise TrajectoryError(f"{where}: time must be strictly increasing")
+        if np.any(self.force < 0):
+            raise TrajectoryError(f"{where}: a pull cannot be negative [N]; got {self.force.min()}")
+
+    @classmethod
+    def zero(cls) -> ForceProfile:
+        return cls(np.array([0.0]), np.zeros((1, 2)), source="zero pull")
+
+    def at(self, times: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(len(times), 2) [N]; zero outside the profile's time span."""
+        out = np.column_stack(
+            [np.interp(times, self.time, self.force[:, k], left=0.0, right=0.0) for k in (0, 1)]
+        )
+        if self.time.size == 1:
+            out[:] = self.force[0]
+        return out
+
+    def to_csv(self, path: Path) -> None:
+        _write_csv(path, FORCE_COLUMNS, np.column_stack([self.time, self.force]))
+
+
+def read_force_csv(path: Path) -> ForceProfile:
+    """Read a force CSV with columns ``time, force_left, force_right`` (``phase`` allowed)."""
+    header, data = _read_csv(Path(path))
+    cols = {name: i for i, name in enumerate(header)}
+    missing = [c for c in FORCE_COLUMNS if c not in cols]
+    extra = [c for c in header if c not in (*FORCE_COLUMNS, "phase")]
+    if missing or extra:
+        raise TrajectoryError(
+            f"{path}: force CSV columns must be {', '.join(FORCE_COLUMNS)} (and optionally "
+            f"phase); missing {missing or 'none'}, unexpected {extra or 'none'}"
+        )
+    return ForceProfile(
+        data[:, cols["time"]],
+        data[:, [cols["force_left"], cols["force_right"]]],
+        source=str(path),
+    )
+
+
+def _read_csv(path: Path) -> tuple[list[str], NDArray[np.float64]]:
+    try:
+        with path.open(newline="") as f:
+            rows = [r for r in csv.reader(f) if r and not r[0].startswith("#")]
+    except OSError as exc:
+        raise TrajectoryError(f"cannot read {path}: {exc.strerror}") from exc
+    if len(rows) < 2:
+        raise TrajectoryError(f"{path}: needs a header row and at least one data row")
+    header = [h.strip() for h in rows[0]]
+    try:
+        data = np.array([[float(x) for x in r] for r in rows[1:]], dtype=float)
+    except ValueError as exc:
+        raise TrajectoryError(
+            f"{path}: non-numeric value ({exc}); every cell must be a number"
+        ) from exc
+    if data.ndim != 2 or data.shape[1] != len(header):
+        raise TrajectoryError(f"{path}: every row must have {len(header)} cells like the header")
+    return header, data
+
+
+def _write_csv(path: Path, header: Sequence[str], data: NDArray[np.float64]) -> None:
+    with Path(path).open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(header)
+        w.writerows([[f"{v:.9g}" for v in row] for row in data])
+
+
+def _smoothstep5(u: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Minimum-jerk blend 0 -> 1 on u in [0, 1] (zero velocity and acceleration at the ends)."""
+    u = np.clip(u, 0.0, 1.0)
+    return u**3 * (10 - 15 * u + 6 * u**2)
+
+
+def builtin_standup(
+    scene: TalosScene,
+    duration: float = 3.0,
+    dt: float = 0.01,
+    lean_hip_deg: float = 15.0,
+    lean_trunk_deg: float = 20.0,
+    seat_off: float = 0.4,
+    shoulder_deg: float | None = None,
+) -> JointTrajectory:
+    """A documented stand-up from the seated pose to standing, for use before any demonstration.
+
+    Sagittal human-style angles [deg] through four key poses at fractions of ``duration`` [s]:
+    seated (0), trunk leaning forward with the hips flexed a further ``lean_hip_deg`` and the
+    trunk ``lean_trunk_deg`` from vertical (``seat_off``), half-way up (knee 45, hip 60), standing
+    (1.0); minimum-jerk blends between them. The arms keep their seated reach. This is a plain
+    kinematic path, not a human recording; with no pull TALOS falls back onto the seat.
+    """
+    cfg = scene.config
+    seated = scene.targets_of(scene.seated_qpos)
+    hip0 = -seated[scene.joint_index("leg_left_3_joint")]
+    knee0 = seated[scene.joint_index("leg_left_4_joint")]
+    ankle0 = -seated[scene.joint_index("leg_left_5_joint")]
+    sh = math.radians(cfg.seated_shoulder_flexion_deg if shoulder_deg is None else shoulder_deg)
+    el = math.radians(cfg.seated_elbow_flexion_deg)
+    r = math.radians
+    #           phase  ankle            knee          hip             trunk
+    keys = np.array(
+        [
+            [0.00, ankle0, knee0, hip0, 0.0],
+            [seat_off, ankle0 + r(8), knee0, hip0 + r(lean_hip_deg), r(lean_trunk_deg)],
+            [(seat_off + 1) / 2, r(10), r(45), r(60), r(lean_trunk_deg * 0.75)],
+            [1.00, 0.0, 0.0, 0.0, 0.0],
+        ]
+    )
+    t = np.arange(0.0, duration + dt / 2, dt)
+    x = t / duration
+    seg = np.clip(np.searchsorted(keys[:, 0], x, side="right") - 1, 0, len(keys) - 2)
+    u = (x - keys[seg, 0]) / (keys[seg + 1, 0] - keys[seg, 0])
+    s = _smoothstep5(u)[:, None]
+    angles = keys[seg, 1:] * (1 - s) + keys[seg + 1, 1:] * s
+    sag = talos_targets_from_sagittal(
+        angles[:, 0],
+        angles[:, 1],
+        angles[:, 2],
+        angles[:, 3],
+        np.full_like(t, sh),
+        np.full_like(t, el),
+        ankle_offset=scene.standing_ankle_offset,
+    )
+    names = tuple(sag)
+    values = np.column_stack([sag[n] for n in names])
+    return JointTrajectory(t, names, values, source="builtin stand-up")
