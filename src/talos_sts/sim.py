@@ -77,6 +77,8 @@ class Simulator:
         self._datas = [mujoco.MjData(self.model) for _ in range(self.nthread)]
         self._pool = mujoco.rollout.Rollout(nthread=self.nthread if self.nthread > 1 else 0)
         self._nstate = mujoco.mj_stateSize(self.model, STATE_SPEC)
+        self._scratch = mujoco.MjData(self.model)
+        self._has_soles = scene.config.collision == "primitives"
 
     def close(self) -> None:
         self._pool.close()
@@ -170,6 +172,25 @@ class Simulator:
                 mujoco.mj_getState(self.model, d, state[i, k], STATE_SPEC)
                 sens[i, k] = d.sensordata
         return self._result(state, sens, ctrl)
+
+    def other_floor_contacts(self, qpos: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """For configurations (K, nq): does any robot geom but a sole touch the floor? (K,)"""
+        m, d = self.model, self._scratch
+        floor = m.geom("floor").id
+        soles = {m.geom(f"sole_{s}_col").id for s in ("left", "right")} if self._has_soles else set()
+        robot_root = m.body("base_link").id
+        out = np.zeros(qpos.shape[0], dtype=bool)
+        for k, q in enumerate(qpos):
+            d.qpos[:] = q
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_collision(m, d)
+            for c in d.contact[: d.ncon]:
+                g = c.geom2 if c.geom1 == floor else c.geom1 if c.geom2 == floor else -1
+                if g >= 0 and g not in soles and m.body_rootid[m.geom_bodyid[g]] == robot_root:
+                    if c.dist < 0:
+                        out[k] = True
+                        break
+        return out
 
     def _result(
         self, state: NDArray[np.float64], sens: NDArray[np.float64], ctrl: NDArray[np.float64]

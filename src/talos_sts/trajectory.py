@@ -221,7 +221,7 @@ def builtin_standup(
     keys = np.array(
         [
             [0.00, ankle0, knee0, hip0, 0.0],
-            [seat_off, ankle0 + r(8), knee0, hip0 + r(lean_hip_deg), r(lean_trunk_deg)],
+            [seat_off, ankle0, knee0, hip0 + r(lean_hip_deg), r(lean_trunk_deg)],
             [(seat_off + 1) / 2, r(10), r(45), r(60), r(lean_trunk_deg * 0.75)],
             [1.00, 0.0, 0.0, 0.0, 0.0],
         ]
