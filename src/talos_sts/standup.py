@@ -1,0 +1,161 @@
+"""The stand-up problem: RBF weights of the pull in, the paper's cost J and its terms out.
+
+The problem knows nothing of solvers: it is a :class:`~talos_sts.optimize.BatchProblem` whose
+``evaluate`` runs a whole batch of candidate pulls as one threaded ``mujoco.rollout`` call.
+
+Phase: x = t / T_motion over the motion (0 at its start, 1 at its end), held at 1 while the
+simulation goes on for ``settle_s`` seconds afterwards, so the final stance is judged too. The
+pull is Φ(x) w throughout, so after the motion it stays at its x = 1 value (the helper keeps
+holding the hands); the head and torso terms make a pull that topples TALOS costly.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from talos_sts.costs import (
+    TERM_NAMES,
+    CostWeights,
+    foot_pitch_term,
+    head_term,
+    torso_velocity_term,
+    total_cost,
+    weights_term,
+)
+from talos_sts.errors import ConfigError
+from talos_sts.optimize.problem import BatchProblem, Evaluation
+from talos_sts.rbf import RBFBasis
+from talos_sts.scene import SIDES, TalosScene
+from talos_sts.sim import RolloutResult, Simulator
+from talos_sts.trajectory import JointTrajectory
+from talos_sts.verdict import foot_motion, foot_pitch, tilt_deg
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class StandUpConfig:
+    """The optimisation problem's settings. Forces in N, times in s."""
+
+    m: int = 6
+    width_form: str = "paper"
+    per_hand: bool = False  # one profile per hand (2m weights) instead of one for both
+    lower: float = 0.0
+    upper: float = 300.0
+    x0: float = 0.0  # initial guess: every weight equal to this [N]
+    settle_s: float = 1.0
+    cost_dt: float = 0.01
+    k: CostWeights = field(default_factory=CostWeights)
+    peak_force_limit: float | None = None  # [N] per hand, a linear constraint on the weights
+    require_stand: bool = False  # the stand-up success margin as a nonlinear constraint
+
+    def __post_init__(self) -> None:
+        if self.m < 1:
+            raise ConfigError(f"the RBF count m must be >= 1; got {self.m}")
+        if self.width_form not in ("paper", "standard"):
+            raise ConfigError(f"unknown width_form {self.width_form!r}; choose paper, standard")
+        if not self.lower < self.upper or self.lower < 0:
+            raise ConfigError(
+                f"weight bounds need 0 <= lower < upper; got {self.lower}, {self.upper}"
+            )
+        if not self.lower <= self.x0 <= self.upper:
+            raise ConfigError(f"x0 {self.x0} N is outside the bounds [{self.lower}, {self.upper}]")
+        if self.settle_s < 0 or self.cost_dt <= 0:
+            raise ConfigError("settle_s must be >= 0 and cost_dt > 0")
+        if self.peak_force_limit is not None and self.peak_force_limit <= 0:
+            raise ConfigError("peak_force_limit must be > 0 N")
+
+
+class StandUpProblem(BatchProblem):
+    """Minimise J(w) (eq. 11) for TALOS following ``trajectory`` from the seated pose.
+
+    ``evaluate(X)``: X (n, dim) weights [N] -> J (n,), weighted terms (n, 4) and, with
+    ``require_stand``, the success margin (n, 1) (>= 0 when it stood).
+    """
+
+    def __init__(
+        self,
+        scene: TalosScene,
+        trajectory: JointTrajectory,
+        config: StandUpConfig | None = None,
+        sim: Simulator | None = None,
+    ) -> None:
+        self.scene = scene
+        self.trajectory = trajectory
+        self.config = cfg = config or StandUpConfig()
+        self.sim = sim or Simulator(scene)
+        dt = scene.model.opt.timestep
+        self.motion_s = trajectory.duration
+        self.n_steps = int(round((self.motion_s + cfg.settle_s) / dt))
+        self.time = np.arange(1, self.n_steps + 1) * dt  # [s] after each step
+        self.targets = trajectory.targets_at(scene, self.time)
+        self.phase = np.clip(self.time / self.motion_s, 0.0, 1.0)
+        self.basis = RBFBasis.uniform(cfg.m, cfg.width_form)  # type: ignore[arg-type]
+        self.phi = self.basis.phi(self.phase)  # (T, m)
+        self.stride = max(1, int(round(cfg.cost_dt / dt)))
+        self.desired_head = scene.head_pos_at(scene.standing_qpos)
+        self.dim = cfg.m * (2 if cfg.per_hand else 1)
+        self.lower = np.full(self.dim, cfg.lower)
+        self.upper = np.full(self.dim, cfg.upper)
+        self.x0 = np.full(self.dim, cfg.x0)
+        self.n_constraints = 1 if cfg.require_stand else 0
+        if cfg.peak_force_limit is not None:
+            # f(x_k) = Φ(x_k) w <= limit at 101 phase samples, per hand: linear in w.
+            rows = self.basis.phi(np.linspace(0.0, 1.0, 101))
+            blocks = [np.kron(np.eye(2), rows)] if cfg.per_hand else [rows]
+            self.A_ub = np.vstack(blocks)
+            self.b_ub = np.full(self.A_ub.shape[0], cfg.peak_force_limit)
+        self._initial_state = self.sim.initial_state()
+
+    def hand_force(self, X: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Pull per step and hand (n, T, 2) [N] for weights X (n, dim); clipped at 0 N."""
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        m = self.config.m
+        if self.config.per_hand:
+            f = np.stack([X[:, :m] @ self.phi.T, X[:, m:] @ self.phi.T], axis=-1)
+        else:
+            f = np.repeat((X @ self.phi.T)[..., None], 2, axis=-1)
+        return np.clip(f, 0.0, self.scene.config.hand_force_max)
+
+    def simulate(self, X: NDArray[np.float64]) -> RolloutResult:
+        return self.sim.rollout(self.targets, self.hand_force(X), self._initial_state)
+
+    def terms_of(self, X: NDArray[np.float64], result: RolloutResult) -> NDArray[np.float64]:
+        """Unweighted f1..f4 (n, 4) from a rollout's sensors."""
+        sc, s = self.scene, slice(self.stride - 1, None, self.stride)
+        sd = result.sensordata[:, s]
+        f1 = head_term(sc.sensor(sd, "head_pos"), self.desired_head)
+        f2 = foot_pitch_term(*(foot_pitch(sc.sensor(sd, f"foot_{k}_xaxis")) for k in SIDES))
+        f3 = torso_velocity_term(sc.sensor(sd, "torso_vel"))
+        f4 = weights_term(np.atleast_2d(X))
+        return np.column_stack([f1, f2, f3, f4])
+
+    def margin(self, result: RolloutResult) -> NDArray[np.float64]:
+        """Stand-up success margin (n,), >= 0 when head, tilt and feet criteria hold."""
+        sc, sd = self.scene, result.sensordata
+        err = np.abs(sc.sensor(sd, "head_pos")[:, -1, 2] - sc.standing_head_height)
+        tilt = tilt_deg(sc.sensor(sd, "base_quat")[:, -1])
+        lift, slip = foot_motion(sc, sd)
+        slack = np.column_stack([1 - err / 0.05, 1 - tilt / 15.0, 1 - lift / 0.01, 1 - slip / 0.02])
+        return np.clip(slack.min(axis=1), -10.0, 1.0)
+
+    def evaluate(self, X: NDArray[np.float64]) -> Evaluation:
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        result = self.simulate(X)
+        raw = self.terms_of(X, result)
+        fun, weighted = total_cost(raw, self.config.k)
+        # A diverged rollout is scored NaN: the solvers' recorder turns it into a large finite
+        # penalty and counts it, so a run never crashes on one.
+        fun = np.where(result.diverged, np.nan, fun)
+        cons = self.margin(result)[:, None] if self.config.require_stand else None
+        return Evaluation(
+            fun=fun,
+            terms=weighted,
+            term_names=tuple(f"K{i + 1}*f{i + 1}_{n}" for i, n in enumerate(TERM_NAMES)),
+            constraints=cons,
+            constraint_names=("stand_margin",) if cons is not None else (),
+        )
