@@ -1,0 +1,178 @@
+"""One optimisation run end to end: build the problem, solve, simulate the best pull, write files.
+
+Files written to the run's folder (names are an interface; users' scripts read them):
+``result.json`` (the solver result, the RBF basis, K, the initial guess and its J, timestep and
+steps per evaluation, the stand-up verdict), ``force_profile.csv`` (``time, phase, force_left,
+force_right``: s, -, N, N), ``trajectory.csv`` (the joint targets used), ``sensors.npz`` (the best
+rollout's time series) and ``convergence.png``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import tempfile
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from talos_sts.optimize import OptimizeResult, ProgressCallback, minimize
+from talos_sts.scene import TalosScene
+from talos_sts.sim import RolloutResult
+from talos_sts.standup import StandUpConfig, StandUpProblem
+from talos_sts.trajectory import JointTrajectory
+from talos_sts.verdict import StandVerdict, judge
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class RunOutcome:
+    problem: StandUpProblem
+    result: OptimizeResult
+    rollout: RolloutResult  # of the best x (batch of one)
+    verdict: StandVerdict
+    fun0: float
+
+    @property
+    def force(self) -> NDArray[np.float64]:
+        """Best pull per step (T, 2) [N]."""
+        return self.problem.hand_force(self.result.x[None])[0]
+
+    def peak_force(self) -> tuple[float, float]:
+        f = self.force
+        return float(f[:, 0].max()), float(f[:, 1].max())
+
+    def peak_time(self) -> float:
+        return float(self.problem.time[int(np.argmax(self.force[:, 0]))])
+
+    def impulse(self) -> tuple[float, float]:
+        dt = self.problem.scene.model.opt.timestep
+        f = self.force
+        return float(f[:, 0].sum() * dt), float(f[:, 1].sum() * dt)
+
+
+def optimize_standup(
+    scene: TalosScene,
+    trajectory: JointTrajectory,
+    config: StandUpConfig,
+    solver: str,
+    *,
+    seed: int = 0,
+    max_evals: int | None = None,
+    options: dict[str, Any] | None = None,
+    checkpoint: Path | None = None,
+    resume: bool = False,
+    callback: ProgressCallback | None = None,
+    problem: StandUpProblem | None = None,
+) -> RunOutcome:
+    """Solve the stand-up problem and judge the best pull."""
+    if problem is None or problem.config != config or problem.trajectory is not trajectory:
+        problem = StandUpProblem(scene, trajectory, config)
+    fun0 = float(problem.evaluate(problem.x0[None]).fun[0])
+    result = minimize(
+        problem,
+        solver,
+        seed=seed,
+        max_evals=max_evals,
+        options=options,
+        checkpoint=checkpoint,
+        resume=resume,
+        callback=callback,
+    )
+    rollout = problem.simulate(result.x[None])
+    verdict = judge(scene, rollout, problem.sim)[0]
+    return RunOutcome(problem, result, rollout, verdict, fun0)
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Write a file so that a reader sees the old or the new content, never half of it."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+    os.replace(tmp, path)
+
+
+def result_dict(outcome: RunOutcome) -> dict[str, Any]:
+    p, r = outcome.problem, outcome.result
+    peak = outcome.peak_force()
+    imp = outcome.impulse()
+    return {
+        "result": r.to_dict(),
+        "fun0": outcome.fun0,
+        "x0": p.x0.tolist(),
+        "rbf": {
+            "m": p.config.m,
+            "centers": p.basis.centers.tolist(),
+            "widths": p.basis.widths.tolist(),
+            "width_form": p.config.width_form,
+            "kernel": "exp(-(x-c)^2/(2 sigma))"
+            if p.config.width_form == "paper"
+            else "exp(-(x-c)^2/(2 sigma^2))",
+            "phase": "x = t / T_motion, clipped to [0, 1]; t = 0 at the motion's start",
+            "weights_N": r.x.tolist(),
+            "per_hand": p.config.per_hand,
+        },
+        "K": asdict(p.config.k),
+        "problem": {k: v for k, v in asdict(p.config).items() if k != "k"},
+        "timestep_s": float(p.scene.model.opt.timestep),
+        "steps_per_evaluation": p.n_steps,
+        "motion_s": p.motion_s,
+        "trajectory": p.trajectory.source,
+        "peak_force_N": {"left": peak[0], "right": peak[1]},
+        "peak_time_s": outcome.peak_time(),
+        "impulse_Ns": {"left": imp[0], "right": imp[1]},
+        "verdict": outcome.verdict.to_dict(),
+    }
+
+
+def write_run(outcome: RunOutcome, out_dir: Path) -> dict[str, Any]:
+    """Write the run's files (see module docstring); returns the result.json content."""
+    from talos_sts.plots import plot_convergence
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    p = outcome.problem
+    data = result_dict(outcome)
+    atomic_write_text(out_dir / "result.json", json.dumps(data, indent=2, default=_json_default))
+    f = outcome.force
+    rows = np.column_stack([p.time, p.phase, f])
+    np.savetxt(
+        out_dir / "force_profile.csv",
+        rows,
+        delimiter=",",
+        fmt="%.9g",
+        header="time,phase,force_left,force_right",
+        comments="",
+    )
+    p.trajectory.to_csv(out_dir / "trajectory.csv")
+    save_rollout_npz(p.scene, outcome.rollout, out_dir / "sensors.npz", force=f)
+    plot_convergence({outcome.result.solver: outcome.result}, out_dir / "convergence.png")
+    return data
+
+
+def save_rollout_npz(
+    scene: TalosScene, rollout: RolloutResult, path: Path, force: NDArray[np.float64] | None = None
+) -> None:
+    """Every sensor of rollout 0 by name, plus time, qpos, qvel, ctrl, to an NPZ file."""
+    arrays: dict[str, NDArray[np.float64]] = {
+        name: scene.sensor(rollout.sensordata[0], name) for name in scene.sensors
+    }
+    arrays.update(
+        time=rollout.time, qpos=rollout.qpos[0], qvel=rollout.qvel[0], ctrl=rollout.ctrl[0]
+    )
+    if force is not None:
+        arrays["hand_force"] = force
+    np.savez_compressed(path, **arrays)  # type: ignore[arg-type]
+
+
+def _json_default(o: object) -> object:
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
