@@ -90,13 +90,13 @@ class StandUpProblem(BatchProblem):
         self.sim = sim or Simulator(scene)
         dt = scene.model.opt.timestep
         self.motion_s = trajectory.duration
-        self.n_steps = int(round((self.motion_s + cfg.settle_s) / dt))
+        self.n_steps = round((self.motion_s + cfg.settle_s) / dt)
         self.time = np.arange(1, self.n_steps + 1) * dt  # [s] after each step
         self.targets = trajectory.targets_at(scene, self.time)
         self.phase = np.clip(self.time / self.motion_s, 0.0, 1.0)
         self.basis = RBFBasis.uniform(cfg.m, cfg.width_form)  # type: ignore[arg-type]
         self.phi = self.basis.phi(self.phase)  # (T, m)
-        self.stride = max(1, int(round(cfg.cost_dt / dt)))
+        self.stride = max(1, round(cfg.cost_dt / dt))
         self.desired_head = scene.head_pos_at(scene.standing_qpos)
         self.dim = cfg.m * (2 if cfg.per_hand else 1)
         self.lower = np.full(self.dim, cfg.lower)
