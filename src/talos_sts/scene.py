@@ -288,21 +288,20 @@ class TalosScene:
 
     def export_mjcf(self, out_dir: Path) -> Path:
         """Write the scene as ``talos_sts_scene.xml`` plus its meshes under ``out_dir``."""
-        out_dir = Path(out_dir)
+        out_dir = Path(out_dir).resolve()
         spec = self.spec.copy()
         robots = talos_data_dir()
-        (out_dir / "meshes").mkdir(parents=True, exist_ok=True)
         for mesh in spec.meshes:
             src = Path(mesh.file)
-            rel = src.relative_to(robots / "talos_data" / "meshes")
-            dst = out_dir / "meshes" / rel
+            dst = out_dir / "meshes" / src.relative_to(robots / "talos_data" / "meshes")
             dst.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(src, dst)
-            mesh.file = str(Path("meshes") / rel)
-        spec.compiler.meshdir = ""
+            mesh.file = str(dst)
         spec.compile()
+        # Mesh paths relative to the XML file, so the folder can be moved or shared.
+        xml = spec.to_xml().replace(f'"{out_dir}/', '"')
         path = out_dir / "talos_sts_scene.xml"
-        path.write_text(spec.to_xml())
+        path.write_text(xml)
         return path
 
 

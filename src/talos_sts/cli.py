@@ -1,0 +1,356 @@
+"""``talos-sts``: the command line. Every subcommand writes into an output folder.
+
+    talos-sts model-info [--json] [--export-mjcf DIR]
+    talos-sts simulate [--trajectory FILE|builtin] [--force-csv FILE] --out DIR
+    talos-sts retarget FILE|demo [--format ...] [--markers MAP.toml] [--cycle N] --out DIR
+    talos-sts optimize [--motion FILE|demo|builtin] --solver slsqp|ga|cmaes --rbf M --out DIR
+    talos-sts demo [--out DIR] [--quick]
+
+``--config FILE`` (TOML/JSON, sections ``scene`` and ``problem``) and ``--set SECTION.FIELD=VALUE``
+override any configuration field, e.g. ``--set scene.seat_height=0.32``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from talos_sts import __version__
+from talos_sts.config import from_dict, load_sections, merge, parse_overrides
+from talos_sts.errors import ConfigError, TalosStsError
+from talos_sts.scene import SceneConfig, TalosScene, build_scene
+from talos_sts.standup import StandUpConfig
+from talos_sts.trajectory import JointTrajectory
+
+SECTIONS = ("scene", "problem")
+SOLVER_NAMES = ("slsqp", "ga", "cmaes")
+
+EPILOG = """examples:
+  talos-sts model-info --json
+  talos-sts simulate --trajectory builtin --out results/sim0
+  talos-sts retarget demo --out results/retarget
+  talos-sts optimize --motion demo --solver slsqp --rbf 6 --out results/slsqp6
+  talos-sts optimize --solver ga --rbf 6 --seed 1 --max-evals 3000 --out results/ga6 --resume
+  talos-sts demo --quick
+"""
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", type=Path, help="TOML/JSON file with [scene] and [problem] tables")
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="SECTION.FIELD=VALUE",
+        help="override one config field, e.g. scene.seat_height=0.32 or problem.k.head=2",
+    )
+    p.add_argument("-v", "--verbose", action="store_true", help="log details to stderr")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="talos-sts",
+        description="Find the pull on TALOS's hands that helps it stand up from a chair "
+        "(MuJoCo, the real TALOS URDF, a human sit-to-stand demonstration).",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"talos-sts {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("model-info", help="the model's mass, joints, limits, head heights")
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.add_argument("--export-mjcf", type=Path, metavar="DIR", help="write the scene as MJCF")
+    _common(p)
+
+    p = sub.add_parser("simulate", help="one rollout: sensors (CSV + NPZ) and the verdict (JSON)")
+    p.add_argument(
+        "--trajectory",
+        default="builtin",
+        help="joint-target CSV (time, then TALOS joint names [rad]), 'builtin' or 'demo'",
+    )
+    p.add_argument("--force-csv", type=Path, help="pull CSV: time, force_left, force_right [N]")
+    p.add_argument("--settle", type=float, default=1.0, help="seconds simulated after the motion")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    _common(p)
+
+    p = sub.add_parser("retarget", help="a human sit-to-stand recording -> TALOS joint targets")
+    p.add_argument("file", help="motion file (Motive CSV, C3D, TRC, BVH, angles CSV) or 'demo'")
+    p.add_argument(
+        "--format",
+        default="auto",
+        choices=("auto", "motive-csv", "c3d", "trc", "bvh", "angles-csv"),
+    )
+    p.add_argument("--markers", type=Path, help="TOML marker-name map (see README)")
+    p.add_argument("--cycle", type=int, default=0, help="which sit-to-stand cycle (0 = first)")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    _common(p)
+
+    p = sub.add_parser("optimize", help="optimise the pull's RBF weights (SLSQP, GA or CMA-ES)")
+    p.add_argument(
+        "--motion",
+        default="demo",
+        help="'demo' (bundled demonstration), 'builtin', a motion file or a talos_targets.csv",
+    )
+    p.add_argument("--solver", required=True, help="slsqp, ga or cmaes")
+    p.add_argument("--rbf", type=int, default=6, metavar="M", help="number of RBF kernels")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--max-evals", type=int, default=None, help="evaluation budget")
+    p.add_argument("--peak-force", type=float, default=None, help="limit per hand [N]")
+    p.add_argument("--require-stand", action="store_true", help="stand-up margin as a constraint")
+    p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pkl")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    _common(p)
+
+    p = sub.add_parser("demo", help="the paper end to end: retarget, optimise x4, figures, report")
+    p.add_argument("--out", type=Path, default=Path("results/demo"), help="output folder")
+    p.add_argument("--quick", action="store_true", help="small budgets (under 2 minutes)")
+    _common(p)
+    return parser
+
+
+def _configs(args: argparse.Namespace) -> tuple[SceneConfig, dict[str, Any]]:
+    data: dict[str, Any] = {}
+    if args.config:
+        data = load_sections(args.config)
+        unknown = set(data) - set(SECTIONS)
+        if unknown:
+            raise ConfigError(
+                f"unknown config section(s) {', '.join(sorted(unknown))}; choose scene, problem"
+            )
+    data = merge(data, parse_overrides(args.overrides, SECTIONS))
+    return from_dict(SceneConfig, data.get("scene", {})), dict(data.get("problem", {}))
+
+
+def _progress(stream: Any = sys.stderr) -> Any:
+    last = [0.0]
+
+    def cb(p: Any) -> None:
+        now = time.monotonic()
+        if now - last[0] > 0.5:
+            last[0] = now
+            print(
+                f"\r  {p.solver}: {p.stage}, {p.nfev} evaluations, best J {p.best_fun:.4g}, "
+                f"{p.elapsed_s:.1f} s   ",
+                end="",
+                file=stream,
+                flush=True,
+            )
+
+    return cb
+
+
+def load_motion_trajectory(spec: str, scene: TalosScene) -> JointTrajectory:
+    """'builtin', 'demo', a TALOS joint-target CSV, or a human motion file -> targets."""
+    from talos_sts.trajectory import builtin_standup, read_trajectory_csv
+
+    if spec == "builtin":
+        return builtin_standup(scene)
+    path = Path(spec)
+    if spec != "demo" and path.suffix.lower() == ".csv":
+        header = path.read_text().split("\n", 1)[0] if path.exists() else ""
+        if "leg_left_4_joint" in header:
+            return read_trajectory_csv(path)
+    from talos_sts.retarget import retarget_file
+
+    return retarget_file(spec, scene).trajectory
+
+
+def cmd_model_info(args: argparse.Namespace) -> int:
+    from talos_sts.scene import scene_summary
+
+    scene_cfg, _ = _configs(args)
+    scene = build_scene(scene_cfg)
+    info = scene_summary(scene)
+    if args.export_mjcf:
+        path = scene.export_mjcf(args.export_mjcf)
+        info["exported_mjcf"] = str(path)
+    if args.json:
+        print(json.dumps(info, indent=2))
+        return 0
+    print(
+        f"TALOS ({info['urdf_variant']}, example-robot-data {info['example_robot_data_version']}"
+        f", MuJoCo {info['mujoco_version']}, collision: {info['collision']})"
+    )
+    print(
+        f"  total mass {info['total_mass_kg']:.2f} kg, {info['nv_dof']} DoF "
+        f"({info['n_actuated_joints']} actuated joints + free base), timestep "
+        f"{info['timestep_s']} s"
+    )
+    print(
+        f"  head height: seated {info['seated_head_height_m']:.3f} m, standing "
+        f"{info['standing_head_height_m']:.3f} m; seat {info['seat_height_m']} m"
+    )
+    print(f"  {'joint':22s} {'range [rad]':>18s} {'torque [N m]':>13s} {'kp':>7s} {'kv':>6s}")
+    for j in info["joints"]:  # type: ignore[attr-defined]
+        lo, hi = j["range_rad"]
+        print(
+            f"  {j['name']:22s} {lo:8.3f} .. {hi:6.3f} {j['torque_limit_Nm']:13.2f} "
+            f"{j['kp']:7.0f} {j['kv']:6.1f}"
+        )
+    print(f"  actuators: {len(info['actuators'])} (32 position servos + pull_left, pull_right)")
+    if args.export_mjcf:
+        print(f"  wrote {info['exported_mjcf']} (open with: python -m mujoco.viewer --mjcf=...)")
+    return 0
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from talos_sts.runs import atomic_write_text, save_rollout_npz
+    from talos_sts.sim import Simulator
+    from talos_sts.trajectory import ForceProfile, read_force_csv
+    from talos_sts.verdict import judge
+
+    scene_cfg, _ = _configs(args)
+    scene = build_scene(scene_cfg)
+    traj = load_motion_trajectory(args.trajectory, scene)
+    force = read_force_csv(args.force_csv) if args.force_csv else ForceProfile.zero()
+    if args.settle < 0:
+        raise ConfigError(f"--settle must be >= 0 s; got {args.settle}")
+    dt = scene.model.opt.timestep
+    n = round((traj.duration + args.settle) / dt)
+    times = np.arange(1, n + 1) * dt
+    sim = Simulator(scene)
+    result = sim.rollout(traj.targets_at(scene, times), force.at(times))
+    verdict = judge(scene, result, sim)[0]
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    save_rollout_npz(scene, result, out / "sensors.npz", force=force.at(times))
+    cols, names = [result.time[:, None]], ["time"]
+    for name, s in scene.sensors.items():
+        cols.append(scene.sensor(result.sensordata[0], name))
+        names += [name] if s.dim == 1 else [f"{name}_{i}" for i in range(s.dim)]
+    np.savetxt(
+        out / "sensors.csv",
+        np.hstack(cols),
+        delimiter=",",
+        fmt="%.7g",
+        header=",".join(names),
+        comments="",
+    )
+    traj.to_csv(out / "trajectory.csv")
+    atomic_write_text(out / "verdict.json", json.dumps(verdict.to_dict(), indent=2, default=float))
+    print(
+        f"{'stood up' if verdict.stood else 'did not stand up'}: "
+        f"{'; '.join(verdict.reasons) or 'all criteria met'}"
+    )
+    print(f"wrote {out}/sensors.csv, sensors.npz, trajectory.csv, verdict.json")
+    return 0
+
+
+def cmd_retarget(args: argparse.Namespace) -> int:
+    from talos_sts.retarget import retarget_file, write_retarget
+
+    scene_cfg, _ = _configs(args)
+    scene = build_scene(scene_cfg)
+    res = retarget_file(args.file, scene, fmt=args.format, markers=args.markers, cycle=args.cycle)
+    files = write_retarget(res, scene, args.out)
+    print(f"wrote {', '.join(str(f) for f in files)}")
+    return 0
+
+
+def cmd_optimize(args: argparse.Namespace) -> int:
+    from talos_sts.runs import optimize_standup, write_run
+
+    if args.solver not in SOLVER_NAMES:
+        raise ConfigError(f"unknown solver {args.solver!r}; choose {', '.join(SOLVER_NAMES)}")
+    scene_cfg, problem_data = _configs(args)
+    problem_data.setdefault("m", args.rbf)
+    if args.peak_force is not None:
+        problem_data["peak_force_limit"] = args.peak_force
+    if args.require_stand:
+        problem_data["require_stand"] = True
+    cfg = from_dict(StandUpConfig, problem_data)
+    scene = build_scene(scene_cfg)
+    traj = load_motion_trajectory(args.motion, scene)
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    print(
+        f"optimising the pull with {args.solver}, m = {cfg.m}, seed {args.seed} "
+        f"({traj.source}, {traj.duration:.2f} s)",
+        file=sys.stderr,
+    )
+    outcome = optimize_standup(
+        scene,
+        traj,
+        cfg,
+        args.solver,
+        seed=args.seed,
+        max_evals=args.max_evals,
+        checkpoint=out / "checkpoint.pkl" if args.solver != "slsqp" else None,
+        resume=args.resume,
+        callback=_progress(),
+    )
+    print(file=sys.stderr)
+    write_run(outcome, out)
+    r, v = outcome.result, outcome.verdict
+    left, right = outcome.peak_force()
+    print(
+        f"{r.message}\nJ = {r.fun:.4g} (initial {outcome.fun0:.4g}), nfev {r.nfev}, "
+        f"{r.wall_time_s:.1f} s; peak pull {left:.0f} / {right:.0f} N at "
+        f"{outcome.peak_time():.2f} s; {'stood up' if v.stood else 'did not stand up'}"
+        f"{'' if v.stood else ': ' + '; '.join(v.reasons)}"
+    )
+    print(
+        f"wrote {out}/result.json, force_profile.csv, trajectory.csv, sensors.npz, convergence.png"
+    )
+    return 0
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from talos_sts.demo import run_demo
+
+    scene_cfg, problem_data = _configs(args)
+    if scene_cfg != SceneConfig() or problem_data:
+        logging.getLogger(__name__).info("demo uses its documented default scenario")
+
+    def progress(msg: str) -> None:
+        print(msg, file=sys.stderr, flush=True)
+
+    summary = run_demo(args.out, quick=args.quick, progress=progress)
+    print(f"report: {args.out / 'index.html'}")
+    runs = summary.get("runs", [])
+    for run in runs if isinstance(runs, list) else []:
+        print(
+            f"  {run.get('label', run.get('solver'))}: J {run.get('fun', float('nan')):.4g}, "
+            f"{run.get('wall_time_s', 0):.1f} s, stood up: {run.get('stood')}"
+        )
+    return 0
+
+
+COMMANDS = {
+    "model-info": cmd_model_info,
+    "simulate": cmd_simulate,
+    "retarget": cmd_retarget,
+    "optimize": cmd_optimize,
+    "demo": cmd_demo,
+}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING,
+        format="%(levelname)s %(name)s: %(message)s",
+    )
+    try:
+        return COMMANDS[args.command](args)
+    except TalosStsError as exc:
+        print(f"talos-sts {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"talos-sts {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
