@@ -160,3 +160,25 @@ def test_basis_arrays_are_read_only_copies() -> None:
     assert basis.centers[0] == 0.0
     with pytest.raises(ValueError):
         basis.centers[0] = 1.0
+
+
+def test_the_force_lies_between_the_smallest_and_largest_weight() -> None:
+    basis = RBFBasis.uniform(6)
+    W = np.random.default_rng(0).uniform(-50.0, 400.0, (20, 6))
+    F = basis.forces(W, np.linspace(0, 1, 101))
+    hi, lo = W.max(axis=1, keepdims=True), W.min(axis=1, keepdims=True)
+    assert np.all(F - hi <= 1e-9)
+    assert np.all(lo - F <= 1e-9)
+
+
+def test_peak_force_constraint_is_phi_w_le_f_max() -> None:
+    basis = RBFBasis.uniform(4)
+    x = np.linspace(0, 1, 9)
+    A, b = basis.peak_force_constraint(x, 300.0, f_min=-10.0)
+    assert A.shape == (18, 4) and b.shape == (18,)
+    w = np.array([100.0, 350.0, 200.0, -20.0])
+    f = basis.forces(w, x)
+    np.testing.assert_allclose((A @ w)[:9], f)
+    np.testing.assert_array_equal(A @ w <= b, np.concatenate([f <= 300.0, f >= -10.0]))
+    with pytest.raises(ConfigError):
+        basis.peak_force_constraint(x, 1.0, f_min=2.0)

@@ -29,6 +29,11 @@ the profile a constant force ``w_1`` whatever the width.
 
 Forces carry the units of the weights (N in this project). Everything is vectorised over phase
 samples and over batches of weight vectors.
+
+**Force limits.** Each row of ``Φ`` is a set of convex weights (non-negative, summing to 1), so
+``min_j w_j <= f(x) <= max_j w_j``: box bounds on the weights bound the force. A peak-force
+limit at given phase samples, ``Φ(x_k) w <= f_max``, is linear in the weights and tighter; see
+:meth:`RBFBasis.peak_force_constraint` (it yields the ``A_ub``, ``b_ub`` the solvers accept).
 """
 
 from __future__ import annotations
@@ -310,6 +315,29 @@ class RBFBasis:
         """``f(x) = Φ(x) w`` (eqs. 2/4): ``(n_phase,)`` for ``(m,)`` weights, or
         ``(n_profiles, n_phase)`` for ``(n_profiles, m)`` weights."""
         return rbf_forces(self.phi(x), weights)
+
+    def peak_force_constraint(
+        self, x: npt.ArrayLike, f_max: float, f_min: float | None = None
+    ) -> tuple[FloatArray, FloatArray]:
+        """Linear constraints ``A w <= b`` for ``f_min <= f(x_k) <= f_max`` at phases ``x_k``.
+
+        Args:
+            x: phase samples where the limit is enforced, shape ``(n_phase,)``.
+            f_max: upper force limit (units of the weights, e.g. N).
+            f_min: optional lower force limit (``f_min < f_max``).
+
+        Returns:
+            ``A`` of shape ``(n_phase, m)`` (``(2 n_phase, m)`` with ``f_min``) and ``b`` of
+            shape ``(n_phase,)`` (or ``(2 n_phase,)``).
+        """
+        if not math.isfinite(f_max) or (f_min is not None and not f_min < f_max):
+            raise ConfigError(f"force limits need finite f_min < f_max; got {f_min}, {f_max}")
+        P = self.phi(x)
+        A, b = P, np.full(P.shape[0], float(f_max))
+        if f_min is not None:
+            A = np.vstack([P, -P])
+            b = np.concatenate([b, np.full(P.shape[0], -float(f_min))])
+        return A, b
 
     def fit(self, forces: npt.ArrayLike, x: npt.ArrayLike) -> FloatArray:
         """Least-squares weights (eq. 5) reproducing ``forces`` sampled at phases ``x``.
