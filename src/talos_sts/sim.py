@@ -177,7 +177,9 @@ class Simulator:
         """For configurations (K, nq): does any robot geom but a sole touch the floor? (K,)"""
         m, d = self.model, self._scratch
         floor = m.geom("floor").id
-        soles = {m.geom(f"sole_{s}_col").id for s in ("left", "right")} if self._has_soles else set()
+        soles = (
+            {m.geom(f"sole_{s}_col").id for s in ("left", "right")} if self._has_soles else set()
+        )
         robot_root = m.body("base_link").id
         out = np.zeros(qpos.shape[0], dtype=bool)
         for k, q in enumerate(qpos):
@@ -201,6 +203,8 @@ class Simulator:
         qpos = state[:, :, 1 : 1 + m.nq]
         qvel = state[:, :, 1 + m.nq : 1 + m.nq + m.nv]
         bad = ~np.all(np.isfinite(state), axis=(1, 2)) | ~np.all(np.isfinite(sens), axis=(1, 2))
+        # MuJoCo resets a simulation that goes unstable (time jumps back to 0): catch that too.
+        bad |= np.any(np.diff(state[:, :, 0], axis=1) <= 0, axis=1)
         # A rollout whose base flew off (> 5 m) or spins wildly is numerically meaningless.
         with np.errstate(invalid="ignore"):
             bad |= np.nanmax(np.abs(qpos[:, :, :3]), axis=(1, 2)) > 5.0

@@ -1,0 +1,77 @@
+import numpy as np
+import pytest
+
+from talos_sts.errors import SimulationError, TrajectoryError
+from talos_sts.sim import Simulator, check_finite
+
+
+def _hold(scene, qpos, steps):
+    return np.tile(scene.targets_of(qpos), (steps, 1))
+
+
+@pytest.mark.parametrize("pose", ["seated", "standing"])
+def test_pose_holds_for_two_seconds_with_zero_pull(scene, sim, pose):
+    qpos = scene.seated_qpos if pose == "seated" else scene.standing_qpos
+    steps = round(2.0 / scene.model.opt.timestep)
+    r = sim.rollout(_hold(scene, qpos, steps), np.zeros((steps, 2)), sim.initial_state(qpos))
+    base = scene.sensor(r.sensordata[0], "base_pos")
+    assert np.linalg.norm(base[-1] - qpos[:3]) < 0.01
+
+
+def test_batched_rollouts_equal_serial_rollouts(scene, sim):
+    steps = 150
+    force = np.stack([np.full((steps, 2), f) for f in (0.0, 80.0, 160.0)])
+    targets = _hold(scene, scene.seated_qpos, steps)
+    batched = sim.rollout(targets, force)
+    serial = sim.rollout_serial(targets, force)
+    np.testing.assert_allclose(batched.sensordata, serial.sensordata, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(batched.qpos, serial.qpos, rtol=0, atol=1e-9)
+
+
+def test_rollouts_are_deterministic_across_calls_and_thread_counts(scene, sim):
+    steps = 200
+    force = np.stack([np.full((steps, 2), f) for f in (0.0, 120.0)])
+    targets = _hold(scene, scene.seated_qpos, steps)
+    a = sim.rollout(targets, force)
+    b = sim.rollout(targets, force)
+    with Simulator(scene, nthread=1) as one:
+        c = one.rollout(targets, force)
+    assert np.array_equal(a.sensordata, b.sensordata)
+    assert np.array_equal(a.sensordata, c.sensordata)
+
+
+def test_pull_acts_along_the_forearm_as_the_arm_moves(scene, sim):
+    steps = 300
+    targets = _hold(scene, scene.seated_qpos, steps)
+    elbow = scene.joint_index("arm_left_4_joint")
+    targets[:, elbow] = np.linspace(-0.3, -1.5, steps)
+    r = sim.rollout(targets, np.full((steps, 2), 30.0))
+    direction = scene.sensor(r.sensordata[0], "pull_left_dir")
+    hand = scene.sensor(r.sensordata[0], "hand_left_pos")
+    # the pull direction turned with the forearm (by about the elbow's travel) ...
+    turn = np.degrees(np.arccos(np.clip(direction[0] @ direction[-1], -1, 1)))
+    assert turn > 30
+    # ... and the actuator force is the commanded magnitude
+    assert scene.sensor(r.sensordata[0], "pull_left_force")[-1, 0] == pytest.approx(30.0)
+    assert np.all(np.isfinite(hand))
+
+
+def test_bad_controls_raise_trajectory_errors(scene, sim):
+    targets = _hold(scene, scene.seated_qpos, 10)
+    with pytest.raises(TrajectoryError, match="shape"):
+        sim.rollout(targets[:, :5], np.zeros((10, 2)))
+    with pytest.raises(TrajectoryError, match="match"):
+        sim.rollout(targets, np.zeros((9, 2)))
+    bad = targets.copy()
+    bad[3, 2] = np.nan
+    with pytest.raises(TrajectoryError, match="NaN"):
+        sim.rollout(bad, np.zeros((10, 2)))
+
+
+def test_an_exploding_rollout_is_flagged_not_raised(scene, sim):
+    state = sim.initial_state()
+    state[1 + scene.model.nq :] = 1e6  # absurd initial velocities
+    r = sim.rollout(_hold(scene, scene.seated_qpos, 20), np.zeros((20, 2)), state)
+    assert r.diverged[0]
+    with pytest.raises(SimulationError, match="diverged"):
+        check_finite(r)

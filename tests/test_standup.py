@@ -1,0 +1,66 @@
+import numpy as np
+import pytest
+
+from talos_sts.errors import ConfigError
+from talos_sts.optimize import minimize
+from talos_sts.standup import StandUpConfig, StandUpProblem
+from talos_sts.trajectory import builtin_standup
+
+
+@pytest.fixture(scope="module")
+def problem(scene, sim):
+    # a short motion keeps the test cheap; the physics is the real one
+    return StandUpProblem(scene, builtin_standup(scene), StandUpConfig(m=4, settle_s=0.5), sim)
+
+
+def test_terms_add_up_to_j(problem):
+    ev = problem.evaluate(np.array([[0, 0, 0, 0], [80, 120, 40, 0]], float))
+    np.testing.assert_allclose(ev.terms.sum(axis=1), ev.fun, rtol=1e-12)
+    assert ev.term_names[0].startswith("K1")
+
+
+def test_force_profile_is_the_rbf_of_the_weights_on_both_hands(problem):
+    w = np.array([[10.0, 20.0, 30.0, 40.0]])
+    f = problem.hand_force(w)[0]
+    np.testing.assert_allclose(f[:, 0], f[:, 1])
+    np.testing.assert_allclose(f[:, 0], problem.basis.forces(w[0], problem.phase))
+
+
+def test_seeded_regression_of_one_real_rollout(problem):
+    a = problem.evaluate(np.array([[50.0, 100.0, 50.0, 0.0]]))
+    b = problem.evaluate(np.array([[50.0, 100.0, 50.0, 0.0]]))
+    assert a.fun[0] == b.fun[0]
+    # the zero-pull baseline falls: its cost is far above a helping pull's
+    zero = problem.evaluate(np.zeros((1, 4)))
+    assert zero.fun[0] > 5 * a.fun[0]
+
+
+def test_peak_force_limit_is_a_linear_constraint_on_the_weights(scene, sim):
+    p = StandUpProblem(
+        scene, builtin_standup(scene), StandUpConfig(m=3, peak_force_limit=100.0), sim
+    )
+    w = np.array([90.0, 150.0, 10.0])
+    assert np.max(p.A_ub @ w) == pytest.approx(np.max(p.hand_force(w[None])[0]), rel=0.02)
+
+
+def test_per_hand_profiles_double_the_dimension(scene, sim):
+    p = StandUpProblem(scene, builtin_standup(scene), StandUpConfig(m=3, per_hand=True), sim)
+    assert p.dim == 6
+    f = p.hand_force(np.array([[10.0, 10, 10, 50, 50, 50]]))[0]
+    assert f[0] == pytest.approx([10.0, 50.0])
+
+
+def test_bad_problem_settings_raise():
+    with pytest.raises(ConfigError, match="m must be >= 1"):
+        StandUpConfig(m=0)
+    with pytest.raises(ConfigError, match="outside the bounds"):
+        StandUpConfig(x0=1000.0)
+
+
+@pytest.mark.parametrize("solver", ["slsqp", "ga", "cmaes"])
+def test_each_solver_lowers_j_below_the_initial_guess_on_the_real_problem(problem, solver):
+    opts = {"pop_size": 8} if solver == "ga" else {"popsize": 8} if solver == "cmaes" else None
+    res = minimize(problem, solver, seed=3, max_evals=40, options=opts)
+    j0 = problem.evaluate(problem.x0[None]).fun[0]
+    assert res.fun < j0
+    assert sum(res.terms.values()) == pytest.approx(res.fun, rel=1e-9)

@@ -1,0 +1,28 @@
+import numpy as np
+import pytest
+
+from talos_sts.verdict import foot_pitch, judge, tilt_deg
+
+
+def test_tilt_and_foot_pitch_of_known_rotations():
+    a = np.radians(20)
+    quat = np.array([np.cos(a / 2), 0, np.sin(a / 2), 0])
+    assert tilt_deg(quat) == pytest.approx(20)
+    xaxis = np.array([np.cos(a), 0, -np.sin(a)])  # rotated +20 deg about y: toes down
+    assert foot_pitch(xaxis) == pytest.approx(a)
+
+
+def test_standing_still_is_judged_stood_and_a_fall_is_not(scene, sim):
+    steps = 500
+    stand = np.tile(scene.targets_of(scene.standing_qpos), (steps, 1))
+    r = sim.rollout(stand, np.zeros((steps, 2)), sim.initial_state(scene.standing_qpos))
+    v = judge(scene, r, sim)[0]
+    assert v.stood, v.reasons
+    assert v.margin > 0
+    # seated targets from standing: TALOS drops, nothing like standing
+    seat = np.tile(scene.targets_of(scene.seated_qpos), (steps, 1))
+    r = sim.rollout(seat, np.zeros((steps, 2)), sim.initial_state(scene.standing_qpos))
+    v = judge(scene, r, sim)[0]
+    assert not v.stood
+    assert any("head" in s for s in v.reasons)
+    assert v.margin < 0
