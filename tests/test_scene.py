@@ -95,4 +95,4 @@ def test_summary_reports_variant_version_and_head_heights(scene):
     info = scene_summary(scene)
     assert info["urdf_variant"] == "talos_reduced"
     assert info["n_actuated_joints"] == 32
-    assert info["standing_head_height_m"] > info["seated_head_height_m"]
+    assert float(info["standing_head_height_m"]) > float(info["seated_head_height_m"])  # type: ignore[arg-type]

@@ -168,7 +168,7 @@ def cmd_model_info(args: argparse.Namespace) -> int:
 
     scene_cfg, _ = _configs(args)
     scene = build_scene(scene_cfg)
-    info = scene_summary(scene)
+    info: dict[str, Any] = scene_summary(scene)
     if args.export_mjcf:
         path = scene.export_mjcf(args.export_mjcf)
         info["exported_mjcf"] = str(path)
@@ -189,7 +189,7 @@ def cmd_model_info(args: argparse.Namespace) -> int:
         f"{info['standing_head_height_m']:.3f} m; seat {info['seat_height_m']} m"
     )
     print(f"  {'joint':22s} {'range [rad]':>18s} {'torque [N m]':>13s} {'kp':>7s} {'kv':>6s}")
-    for j in info["joints"]:  # type: ignore[attr-defined]
+    for j in info["joints"]:
         lo, hi = j["range_rad"]
         print(
             f"  {j['name']:22s} {lo:8.3f} .. {hi:6.3f} {j['torque_limit_Nm']:13.2f} "

@@ -43,7 +43,7 @@ def head_term(head_pos: NDArray[np.float64], desired: NDArray[np.float64]) -> ND
 
 def foot_pitch_term(*pitches: NDArray[np.float64]) -> NDArray[np.float64]:
     """f2 (eq. 8): sum over samples (and feet) of theta^2 [rad^2]; each (N, S) -> (N,)."""
-    return sum(np.sum(p**2, axis=1) for p in pitches)  # type: ignore[return-value]
+    return np.sum([np.sum(p**2, axis=1) for p in pitches], axis=0)
 
 
 def torso_velocity_term(torso_vel: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -188,10 +188,10 @@ class Simulator:
             mujoco.mj_collision(m, d)
             for c in d.contact[: d.ncon]:
                 g = c.geom2 if c.geom1 == floor else c.geom1 if c.geom2 == floor else -1
-                if g >= 0 and g not in soles and m.body_rootid[m.geom_bodyid[g]] == robot_root:
-                    if c.dist < 0:
-                        out[k] = True
-                        break
+                robot = g >= 0 and m.body_rootid[m.geom_bodyid[g]] == robot_root
+                if robot and g not in soles and c.dist < 0:
+                    out[k] = True
+                    break
         return out
 
     def _result(

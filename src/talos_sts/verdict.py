@@ -74,7 +74,7 @@ def foot_motion(
     they never do is judged over its whole length.
     """
     n, t = sensordata.shape[:2]
-    load = sum(scene.sensor(sensordata, f"foot_{s}_touch")[..., 0] for s in SIDES)
+    load = np.sum([scene.sensor(sensordata, f"foot_{s}_touch")[..., 0] for s in SIDES], axis=0)
     bearing = load > 0.5 * scene.robot_mass * 9.81
     start = np.where(bearing.any(axis=1), bearing.argmax(axis=1), 0)
     active = np.arange(t)[None, :] >= start[:, None]
