@@ -1,0 +1,606 @@
+"""Solver registry, the evaluation recorder every solver goes through, and :func:`minimize`.
+
+Every solver evaluates the problem only through :class:`Recorder.evaluate`, which
+
+* validates the batch the problem returned and replaces non-finite values by
+  :data:`~talos_sts.optimize.problem.NONFINITE_PENALTY` (counted in ``n_nonfinite``);
+* counts evaluations and enforces ``max_evals`` (a batch that would exceed it is not evaluated;
+  the run stops and returns the best point so far);
+* keeps the best point with its cost breakdown (feasible points first, then lowest cost; among
+  infeasible points, least total violation) and the convergence history;
+* reports progress to an optional callback (which may ask for a stop by returning ``True``).
+
+:func:`minimize` turns each way a run can end (convergence, iteration limit, ``max_evals``,
+callback stop, ``KeyboardInterrupt``) into one :class:`OptimizeResult`. Library code never
+prints; it logs to ``logging.getLogger("talos_sts.optimize...")``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import os
+import time
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+import numpy.typing as npt
+
+from talos_sts.errors import ConfigError, SolverError
+from talos_sts.optimize.checkpoint import Checkpointer, make_fingerprint
+from talos_sts.optimize.problem import Evaluation, ProblemSpec, check_problem, sanitize
+from talos_sts.optimize.result import History, OptimizeResult
+
+__all__ = [
+    "DEFAULT_FEASIBILITY_TOL",
+    "SOLVERS",
+    "BudgetExhausted",
+    "EvaluatedBatch",
+    "Progress",
+    "ProgressCallback",
+    "Recorder",
+    "Solver",
+    "SolverOptions",
+    "StopRequested",
+    "get_solver",
+    "minimize",
+    "register_solver",
+]
+
+logger = logging.getLogger(__name__)
+
+FloatArray = npt.NDArray[np.float64]
+
+#: A point whose summed constraint violation is at most this is treated as feasible (SLSQP ends
+#: on active constraints with violations of order 1e-10, which must not count as infeasible).
+DEFAULT_FEASIBILITY_TOL = 1e-6
+
+
+@dataclass(frozen=True)
+class Progress:
+    """What a progress callback receives after each evaluated batch.
+
+    Attributes:
+        solver: registry name of the solver.
+        stage: what the batch was, e.g. ``"generation 3"`` or ``"iteration 2"``.
+        nfev: points evaluated so far.
+        nit: iterations/generations completed so far.
+        best_fun: best cost so far (see :class:`Recorder`).
+        batch_size: points in the batch just evaluated.
+        elapsed_s: wall time since the start of the run (s).
+    """
+
+    solver: str
+    stage: str
+    nfev: int
+    nit: int
+    best_fun: float
+    batch_size: int
+    elapsed_s: float
+
+
+#: ``callback(progress)``; return ``True`` to stop the run after this batch.
+ProgressCallback = Callable[[Progress], "bool | None"]
+
+
+@dataclass(frozen=True, eq=False)
+class EvaluatedBatch:
+    """A batch as the recorder hands it back to a solver.
+
+    Attributes:
+        evaluation: the problem's output with non-finite values replaced by the penalty.
+        violation: summed constraint violation of each row, shape ``(n,)`` (0: feasible).
+        nonfinite: rows whose cost or constraints were non-finite, shape ``(n,)``.
+    """
+
+    evaluation: Evaluation
+    violation: FloatArray
+    nonfinite: npt.NDArray[np.bool_]
+
+
+class BudgetExhausted(Exception):  # noqa: N818 - a stop signal, not an error
+    """Raised by :meth:`Recorder.evaluate` instead of evaluating a batch beyond ``max_evals``."""
+
+
+class StopRequested(Exception):  # noqa: N818 - a stop signal, not an error
+    """Raised by :meth:`Recorder.evaluate` when the progress callback returned ``True``."""
+
+
+def _is_better(f_new: float, v_new: float, f_old: float, v_old: float, tol: float) -> bool:
+    """Feasibility-first ordering: feasible beats infeasible; feasible by cost; infeasible by
+    violation (then cost). Ties keep the old point, so the result does not depend on order."""
+    feas_new, feas_old = v_new <= tol, v_old <= tol
+    if feas_new != feas_old:
+        return feas_new
+    if feas_new:
+        return f_new < f_old
+    return v_new < v_old or (v_new == v_old and f_new < f_old)
+
+
+class Recorder:
+    """Counts, checks and records every evaluation of one run (see the module docstring).
+
+    Args:
+        problem: the problem (anything :func:`check_problem` accepts).
+        spec: its validated description.
+        solver: solver name, for progress reports and messages.
+        max_evals: evaluation budget (points), or ``None`` for none.
+        callback: progress callback, or ``None``.
+        feasibility_tol: summed violation up to which a point counts as feasible.
+    """
+
+    def __init__(
+        self,
+        problem: Any,
+        spec: ProblemSpec,
+        *,
+        solver: str,
+        max_evals: int | None = None,
+        callback: ProgressCallback | None = None,
+        feasibility_tol: float = DEFAULT_FEASIBILITY_TOL,
+    ) -> None:
+        self._problem = problem
+        self.spec = spec
+        self.solver = solver
+        self.max_evals = max_evals
+        self.callback = callback
+        self.feasibility_tol = float(feasibility_tol)
+        self.nfev = 0
+        self.nit = 0
+        self.n_nonfinite = 0
+        self.best_x: FloatArray = spec.x0.copy()
+        self.best_fun = math.inf
+        self.best_violation = math.inf
+        self.best_terms: dict[str, float] = {}
+        self.best_penalised = False
+        self.fun0 = math.nan
+        self._hist_nfev: list[int] = []
+        self._hist_best: list[float] = []
+        self._hist_time: list[float] = []
+        self._t_start = time.perf_counter()
+        self._t_offset = 0.0
+
+    # -- bookkeeping -------------------------------------------------------------------------
+
+    @property
+    def elapsed_s(self) -> float:
+        """Wall time of this run (s), including earlier sessions of a resumed run."""
+        return self._t_offset + (time.perf_counter() - self._t_start)
+
+    @property
+    def has_best(self) -> bool:
+        """Whether any point was evaluated."""
+        return self.nfev > 0
+
+    @property
+    def best_is_feasible(self) -> bool:
+        """Whether the best point satisfies all constraints (within ``feasibility_tol``)."""
+        return self.best_violation <= self.feasibility_tol
+
+    @property
+    def remaining(self) -> int | None:
+        """Evaluations left in the budget, or ``None`` without a budget."""
+        return None if self.max_evals is None else self.max_evals - self.nfev
+
+    def violation(self, X: FloatArray, ev: Evaluation) -> FloatArray:
+        """Summed constraint violation of each row, shape ``(n,)`` (0 when satisfied):
+        ``Σ max(0, -g_k(x)) + Σ max(0, (A_ub x - b_ub)_k)``."""
+        v = np.zeros(X.shape[0])
+        if ev.constraints is not None and ev.constraints.shape[1]:
+            v += np.maximum(0.0, -ev.constraints).sum(axis=1)
+        if self.spec.n_linear:
+            v += np.maximum(0.0, X @ self.spec.A_ub.T - self.spec.b_ub).sum(axis=1)
+        return v
+
+    def evaluate(self, X: npt.ArrayLike, stage: str) -> EvaluatedBatch:
+        """Evaluate a batch through the problem.
+
+        Args:
+            X: candidates, shape ``(n, dim)`` (or ``(dim,)`` for one point).
+            stage: short label for progress reports and logs.
+
+        Returns:
+            The sanitised evaluation, the summed violation and the non-finite mask of each row.
+
+        Raises:
+            BudgetExhausted: before evaluating, if the batch would exceed ``max_evals``.
+            StopRequested: after recording, if the callback asked for a stop.
+            SolverError: if the problem returned malformed output.
+        """
+        Xa = np.array(X, dtype=np.float64, copy=True, order="C")
+        if Xa.ndim == 1:
+            Xa = Xa[None, :]
+        n = Xa.shape[0]
+        if Xa.ndim != 2 or Xa.shape[1] != self.spec.dim or n < 1:
+            raise SolverError(f"internal: batch of shape {Xa.shape} for dim {self.spec.dim}")
+        if self.max_evals is not None and self.nfev + n > self.max_evals:
+            raise BudgetExhausted(
+                f"max_evals={self.max_evals} reached (the next batch of {n} points would exceed "
+                f"it after {self.nfev} evaluations)"
+            )
+        raw = self._problem.evaluate(Xa.copy())
+        if not isinstance(raw, Evaluation):
+            raise SolverError(
+                f"problem.evaluate must return an Evaluation, got {type(raw).__name__}"
+            )
+        if raw.n != n:
+            raise SolverError(f"problem.evaluate returned {raw.n} rows for a batch of {n}")
+        if raw.n_constraints != self.spec.n_constraints:
+            raise SolverError(
+                f"problem.evaluate returned {raw.n_constraints} constraint columns but the "
+                f"problem declares n_constraints={self.spec.n_constraints}"
+            )
+        ev, bad = sanitize(raw)
+        n_bad = int(bad.sum())
+        if n_bad:
+            self.n_nonfinite += n_bad
+            logger.warning(
+                "%s: %d of %d points had non-finite cost/constraints; penalised",
+                stage,
+                n_bad,
+                n,
+            )
+        viol = self.violation(Xa, ev)
+        self.nfev += n
+        if math.isnan(self.fun0):
+            hits = np.flatnonzero(np.all(Xa == self.spec.x0[None, :], axis=1))
+            if hits.size:
+                self.fun0 = float(ev.fun[hits[0]])
+        self._update_best(Xa, ev, viol, bad)
+        self._hist_nfev.append(self.nfev)
+        self._hist_best.append(self.best_fun)
+        self._hist_time.append(self.elapsed_s)
+        logger.debug(
+            "%s %s: %d points, nfev=%d, best=%.6g", self.solver, stage, n, self.nfev, self.best_fun
+        )
+        if self.callback is not None:
+            stop = self.callback(
+                Progress(
+                    solver=self.solver,
+                    stage=stage,
+                    nfev=self.nfev,
+                    nit=self.nit,
+                    best_fun=self.best_fun,
+                    batch_size=n,
+                    elapsed_s=self.elapsed_s,
+                )
+            )
+            if stop is True:
+                raise StopRequested(f"stopped by the callback after {self.nfev} evaluations")
+        return EvaluatedBatch(ev, viol, bad)
+
+    def _update_best(
+        self, X: FloatArray, ev: Evaluation, viol: FloatArray, bad: npt.NDArray[np.bool_]
+    ) -> None:
+        tol = self.feasibility_tol
+        feasible = viol <= tol
+        # The batch's own best under the same ordering, then one comparison with the record.
+        if feasible.any():
+            idx = np.flatnonzero(feasible)
+            i = int(idx[np.argmin(ev.fun[idx])])
+        else:
+            i = int(np.lexsort((ev.fun, viol))[0])
+        f, v = float(ev.fun[i]), float(viol[i])
+        if _is_better(f, v, self.best_fun, self.best_violation, tol):
+            self.best_x = X[i].copy()
+            self.best_fun = f
+            self.best_violation = v
+            self.best_terms = ev.terms_of(i)
+            self.best_penalised = bool(bad[i])
+
+    def history(self) -> History:
+        """The convergence history so far."""
+        return History(
+            np.asarray(self._hist_nfev, dtype=np.int64),
+            np.asarray(self._hist_best, dtype=np.float64),
+            np.asarray(self._hist_time, dtype=np.float64),
+        )
+
+    # -- checkpointing -----------------------------------------------------------------------
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything a resumed run needs to continue the bookkeeping (picklable)."""
+        return {
+            "nfev": self.nfev,
+            "nit": self.nit,
+            "n_nonfinite": self.n_nonfinite,
+            "best_x": self.best_x.copy(),
+            "best_fun": self.best_fun,
+            "best_violation": self.best_violation,
+            "best_terms": dict(self.best_terms),
+            "best_penalised": self.best_penalised,
+            "fun0": self.fun0,
+            "hist_nfev": list(self._hist_nfev),
+            "hist_best": list(self._hist_best),
+            "hist_time": list(self._hist_time),
+            "elapsed_s": self.elapsed_s,
+        }
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        """Inverse of :meth:`state_dict`; the wall clock continues from the saved elapsed time."""
+        self.nfev = int(state["nfev"])
+        self.nit = int(state["nit"])
+        self.n_nonfinite = int(state["n_nonfinite"])
+        self.best_x = np.array(state["best_x"], dtype=np.float64)
+        self.best_fun = float(state["best_fun"])
+        self.best_violation = float(state["best_violation"])
+        self.best_terms = dict(state["best_terms"])
+        self.best_penalised = bool(state["best_penalised"])
+        self.fun0 = float(state["fun0"])
+        self._hist_nfev = list(state["hist_nfev"])
+        self._hist_best = list(state["hist_best"])
+        self._hist_time = list(state["hist_time"])
+        self._t_offset = float(state["elapsed_s"])
+        self._t_start = time.perf_counter()
+
+    def to_result(
+        self, *, success: bool, message: str, seed: int, options: Mapping[str, Any]
+    ) -> OptimizeResult:
+        """Package the best point and the history as an :class:`OptimizeResult`."""
+        return OptimizeResult(
+            x=self.best_x,
+            fun=self.best_fun if self.has_best else math.nan,
+            nfev=self.nfev,
+            nit=self.nit,
+            success=success,
+            message=message,
+            terms=dict(self.best_terms),
+            wall_time_s=self.elapsed_s,
+            seed=seed,
+            solver=self.solver,
+            history=self.history(),
+            x0=self.spec.x0,
+            fun0=self.fun0,
+            n_nonfinite=self.n_nonfinite,
+            max_violation=self.best_violation if self.has_best else math.nan,
+            options=dict(options),
+        )
+
+
+# -- options ---------------------------------------------------------------------------------
+
+_OptT = TypeVar("_OptT", bound="SolverOptions")
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """Base of the solvers' frozen option dataclasses (validated in ``__post_init__``).
+
+    ``RESUMABLE_CHANGES`` names the fields a resumed run may change (run lengths and stopping
+    tolerances); all other fields must match the checkpoint.
+    """
+
+    RESUMABLE_CHANGES: ClassVar[tuple[str, ...]] = ()
+
+    def to_dict(self) -> dict[str, Any]:
+        """Field values as a plain dict."""
+        return dataclasses.asdict(self)
+
+    def fingerprint(self) -> dict[str, Any]:
+        """Fields that must match when resuming from a checkpoint."""
+        return {k: v for k, v in self.to_dict().items() if k not in self.RESUMABLE_CHANGES}
+
+    @classmethod
+    def from_mapping(cls: type[_OptT], values: Mapping[str, Any]) -> _OptT:
+        """Build from a mapping (e.g. a TOML table); unknown keys raise :class:`ConfigError`."""
+        names = [f.name for f in dataclasses.fields(cls)]
+        unknown = sorted(set(values) - set(names))
+        if unknown:
+            raise ConfigError(
+                f"unknown {cls.__name__} option(s) {', '.join(unknown)}; valid: {', '.join(names)}"
+            )
+        return cls(**dict(values))
+
+
+def _check_int(name: str, value: Any, minimum: int, *, allow_none: bool = False) -> None:
+    if value is None and allow_none:
+        return
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise ConfigError(f"{name} must be an integer >= {minimum}, got {value!r}")
+
+
+def _check_float(
+    name: str,
+    value: Any,
+    *,
+    low: float = -math.inf,
+    high: float = math.inf,
+    low_open: bool = True,
+    high_open: bool = False,
+    allow_none: bool = False,
+) -> None:
+    if value is None and allow_none:
+        return
+    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+    if ok:
+        v = float(value)
+        ok = math.isfinite(v) and (v > low if low_open else v >= low)
+        ok = ok and (v < high if high_open else v <= high)
+    if not ok:
+        lo_b = "(" if low_open else "["
+        hi_b = ")" if high_open else "]"
+        raise ConfigError(f"{name} must be a number in {lo_b}{low}, {high}{hi_b}, got {value!r}")
+
+
+# -- solvers and registry --------------------------------------------------------------------
+
+
+class Solver(ABC):
+    """A registered solver: options plus a :meth:`run` that drives a :class:`Recorder`.
+
+    Subclasses set ``name`` and ``Options`` and are registered with :func:`register_solver`.
+    """
+
+    name: ClassVar[str]
+    Options: ClassVar[type[SolverOptions]]
+    #: Whether the solver can write and resume checkpoints.
+    checkpointable: ClassVar[bool] = False
+
+    def __init__(self, options: SolverOptions | Mapping[str, Any] | None = None) -> None:
+        if options is None:
+            self.options: SolverOptions = self.Options()
+        elif isinstance(options, self.Options):
+            self.options = options
+        elif isinstance(options, SolverOptions):
+            raise ConfigError(
+                f"solver {self.name!r} takes {self.Options.__name__}, got {type(options).__name__}"
+            )
+        elif isinstance(options, Mapping):
+            self.options = self.Options.from_mapping(options)
+        else:
+            raise ConfigError(
+                f"options for {self.name!r} must be {self.Options.__name__}, a mapping or None; "
+                f"got {type(options).__name__}"
+            )
+
+    def min_batch(self, spec: ProblemSpec) -> int:
+        """Size of the first batch the solver evaluates (``max_evals`` must allow it)."""
+        return 1
+
+    @abstractmethod
+    def run(
+        self, recorder: Recorder, *, seed: int, checkpoint: Checkpointer | None
+    ) -> tuple[bool, str]:
+        """Optimise through ``recorder``; return ``(converged, message)``.
+
+        May raise :class:`BudgetExhausted`, :class:`StopRequested` or ``KeyboardInterrupt``
+        (from the recorder or the problem); :func:`minimize` turns those into a result.
+        """
+
+
+#: Registry name → solver class, in the order ``slsqp``, ``ga``, ``cmaes``.
+SOLVERS: dict[str, type[Solver]] = {}
+
+_SolverT = TypeVar("_SolverT", bound=type[Solver])
+
+
+# Built-ins are listed in this order whatever order their modules are imported in; others follow
+# in registration order.
+_BUILTIN_ORDER: tuple[str, ...] = ("slsqp", "ga", "cmaes")
+
+
+def register_solver(cls: _SolverT) -> _SolverT:
+    """Class decorator adding a solver to :data:`SOLVERS` under ``cls.name``."""
+    SOLVERS[cls.name] = cls
+    names = list(SOLVERS)
+    ordered = sorted(
+        names,
+        key=lambda n: (
+            _BUILTIN_ORDER.index(n) if n in _BUILTIN_ORDER else len(_BUILTIN_ORDER),
+            names.index(n),
+        ),
+    )
+    items = [(n, SOLVERS[n]) for n in ordered]
+    SOLVERS.clear()
+    SOLVERS.update(items)
+    return cls
+
+
+def get_solver(name: str) -> type[Solver]:
+    """The solver class registered as ``name`` (case-insensitive).
+
+    Raises:
+        SolverError: ``unknown solver 'x'; choose slsqp, ga, cmaes``.
+    """
+    key = name.strip().lower() if isinstance(name, str) else name
+    if key not in SOLVERS:
+        raise SolverError(f"unknown solver {name!r}; choose {', '.join(SOLVERS)}")
+    return SOLVERS[key]
+
+
+def minimize(
+    problem: Any,
+    solver: str | Solver = "slsqp",
+    *,
+    seed: int = 0,
+    max_evals: int | None = None,
+    options: SolverOptions | Mapping[str, Any] | None = None,
+    checkpoint: str | os.PathLike[str] | None = None,
+    resume: bool = False,
+    callback: ProgressCallback | None = None,
+    feasibility_tol: float = DEFAULT_FEASIBILITY_TOL,
+) -> OptimizeResult:
+    """Minimise a :class:`~talos_sts.optimize.problem.BatchProblem` with a registered solver.
+
+    Args:
+        problem: the problem (bounds, ``x0``, batched ``evaluate``).
+        solver: ``"slsqp"``, ``"ga"``, ``"cmaes"``, or a :class:`Solver` instance.
+        seed: random seed (>= 0); the only source of randomness of the run.
+        max_evals: budget of evaluated points (``None``: only the solver's own limits). A batch
+            that would exceed it is not evaluated; the run returns its best point so far.
+        options: the solver's options dataclass or a mapping of its fields (``None``: defaults).
+        checkpoint: file written after every generation (GA, CMA-ES). SLSQP ignores it with a
+            logged warning.
+        resume: continue from ``checkpoint`` if it exists (otherwise start afresh).
+        callback: ``callback(Progress)`` after every batch; returning ``True`` stops the run.
+        feasibility_tol: summed constraint violation up to which a point counts as feasible.
+
+    Returns:
+        The best point found and how the run went. A ``KeyboardInterrupt`` during the run is
+        caught: the result then has ``success=False`` and a message starting ``"interrupted"``.
+
+    Raises:
+        SolverError: unknown solver, unusable checkpoint, malformed problem output.
+        ConfigError: invalid options, seed, budget or problem description.
+    """
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ConfigError(f"seed must be an integer >= 0, got {seed!r}")
+    seed = int(seed)
+    _check_int("max_evals", max_evals, 1, allow_none=True)
+    _check_float("feasibility_tol", feasibility_tol, low=0.0, low_open=False)
+    spec = check_problem(problem)
+    if isinstance(solver, Solver):
+        if options is not None:
+            raise ConfigError("give options either to the Solver instance or to minimize, not both")
+        s = solver
+    else:
+        s = get_solver(solver)(options)
+
+    if max_evals is not None and max_evals < s.min_batch(spec):
+        raise ConfigError(
+            f"max_evals={max_evals} is smaller than the first batch of {s.name!r} "
+            f"({s.min_batch(spec)} points for dim={spec.dim}); raise max_evals"
+        )
+
+    ckpt: Checkpointer | None = None
+    if checkpoint is not None:
+        if s.checkpointable:
+            fp = make_fingerprint(s.name, spec, seed, s.options.fingerprint())
+            ckpt = Checkpointer(checkpoint, fp, resume)
+        elif resume:
+            raise SolverError(f"solver {s.name!r} cannot resume from checkpoints; use ga or cmaes")
+        else:
+            logger.warning("solver %r does not write checkpoints; ignoring %s", s.name, checkpoint)
+    elif resume:
+        raise ConfigError("resume=True needs a checkpoint path")
+
+    rec = Recorder(
+        problem,
+        spec,
+        solver=s.name,
+        max_evals=max_evals,
+        callback=callback,
+        feasibility_tol=feasibility_tol,
+    )
+    try:
+        success, message = s.run(rec, seed=seed, checkpoint=ckpt)
+    except (BudgetExhausted, StopRequested) as stop:
+        success, message = False, str(stop)
+    except KeyboardInterrupt:
+        logger.warning("%s interrupted after %d evaluations", s.name, rec.nfev)
+        success = False
+        message = f"interrupted (KeyboardInterrupt) after {rec.nfev} evaluations; best so far"
+    if rec.has_best and not rec.best_is_feasible:
+        success = False
+        message += f"; best point violates the constraints by {rec.best_violation:.3g}"
+    if rec.has_best and rec.best_penalised:
+        success = False
+        message += "; every point evaluated had a non-finite cost or constraint"
+    if rec.n_nonfinite:
+        message += f"; {rec.n_nonfinite} non-finite evaluations were penalised"
+    logger.info("%s finished: %s (nfev=%d, best=%.6g)", s.name, message, rec.nfev, rec.best_fun)
+    return rec.to_result(success=success, message=message, seed=seed, options=s.options.to_dict())
