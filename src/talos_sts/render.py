@@ -1,0 +1,575 @@
+"""Off-screen rendering of the TALOS-on-a-chair scene: single poses (PNG), filmstrips, MP4s.
+
+Backend. MuJoCo picks its OpenGL backend from the ``MUJOCO_GL`` environment variable, and in
+MuJoCo 3.x/4.x it reads it once, when ``mujoco`` is first imported. Left unset, MuJoCo uses GLFW,
+which needs a display (X11/Wayland) and fails on a headless machine or in CI. This module
+therefore does ``os.environ.setdefault("MUJOCO_GL", "egl")`` *before* it imports ``mujoco``:
+EGL renders without a display, on the GPU where there is one and with Mesa's software
+rasteriser (llvmpipe) where there is none. A value the user set is kept (``osmesa``, ``glfw``).
+Only on Linux: elsewhere MuJoCo rejects ``egl`` and its own default (CGL, WGL/GLFW) is kept.
+If ``mujoco`` was already imported elsewhere with ``MUJOCO_GL`` unset, the default comes too late
+(MuJoCo has chosen GLFW). Then, on Linux with no display and PyOpenGL not yet bound to another
+platform, the first renderer switches MuJoCo's context class to its EGL one
+(``mujoco.egl.GLContext``, what ``MUJOCO_GL=egl`` would have chosen) and logs a warning;
+otherwise rendering fails with a :class:`~talos_sts.errors.RenderError` that says to export
+``MUJOCO_GL=egl``. Exporting it (the Makefile does) avoids both.
+
+MuJoCo 4.0.1 checks the backend at import: an unknown ``MUJOCO_GL`` value, or a backend whose
+libraries are missing (e.g. ``osmesa`` without libOSMesa), makes ``import mujoco`` itself raise.
+This module survives that (it imports ``mujoco`` inside a ``try``), so
+:func:`rendering_available` can always answer with a message instead of crashing.
+
+Camera. :class:`Camera` is MuJoCo's free camera (``lookat``, ``distance``, ``azimuth``,
+``elevation``); with ``track=True`` its look-at point follows the robot's base in x, so the robot
+stays in frame as it rises and steps forward while the chair and floor stay in view. A camera
+of the model (``"side"``) can be named instead.
+
+Visibility. Visual meshes (geom group 1) and the world (group 0: floor, seat) are drawn; the
+collision primitives (group 3), the hidden collision meshes (group 4) and the sites (group 5)
+are not.
+
+All images are ``(height, width, 3)`` ``uint8`` RGB arrays, row 0 at the top. Files are written
+atomically: to a temporary name in the target folder, then renamed with :func:`os.replace`.
+An OpenGL context belongs to the thread that made it: use a :class:`FrameRenderer` from one
+thread only.
+"""
+
+from __future__ import annotations
+
+import copy
+import functools
+import logging
+import math
+import os
+import sys
+import tempfile
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from types import TracebackType
+from typing import TYPE_CHECKING, Any
+
+# Before ``import mujoco``: MuJoCo reads MUJOCO_GL once, at import (see the module docstring).
+_MUJOCO_PREIMPORTED = "mujoco" in sys.modules
+_MUJOCO_GL_WAS_SET = "MUJOCO_GL" in os.environ
+if sys.platform.startswith("linux"):  # MuJoCo accepts "egl" on Linux only (macOS: cgl/glfw)
+    os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np  # noqa: E402
+from numpy.typing import NDArray  # noqa: E402
+
+from talos_sts.errors import ConfigError, RenderError, TrajectoryError  # noqa: E402
+
+_MUJOCO_IMPORT_ERROR: Exception | None
+try:
+    import mujoco
+except Exception as _exc:  # MuJoCo 4 raises RuntimeError/AttributeError for a bad backend
+    _MUJOCO_IMPORT_ERROR = _exc
+else:
+    _MUJOCO_IMPORT_ERROR = None
+
+if TYPE_CHECKING:
+    from PIL import Image as PILImage
+
+log = logging.getLogger(__name__)
+
+INSTALL_HINT = (
+    "Off-screen rendering needs EGL (or OSMesa). On Debian/Ubuntu install it with "
+    "'apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri' and set MUJOCO_GL=egl in the "
+    "environment before Python starts (or MUJOCO_GL=osmesa with 'apt-get install libosmesa6')."
+)
+
+# Geom groups of the scene (see talos_sts.scene): 0 world, 1 visual meshes, 3 collision
+# primitives, 4 hidden collision meshes; sites are group 5.
+_HIDDEN_GEOM_GROUPS = (3, 4)
+_HIDDEN_SITE_GROUPS = (5,)
+# imageio's ffmpeg writer wants frame sides that are multiples of its macro block size (else it
+# resizes with a warning); 8 keeps 640x360 exact and suits H.264 with yuv420p (even sides).
+_MACRO_BLOCK = 8
+
+_PROBE_XML = """
+<mujoco>
+  <worldbody>
+    <light pos="0 0 2"/>
+    <geom type="box" size="0.3 0.3 0.3" rgba="0.8 0.2 0.2 1"/>
+  </worldbody>
+</mujoco>
+"""
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A free camera (MuJoCo's ``mjCAMERA_FREE`` conventions).
+
+    Attributes:
+        lookat: point looked at, world frame [m] (x forward, y left, z up). With ``track`` its x
+            is an offset from the robot base's x instead.
+        distance: from the look-at point to the camera [m].
+        azimuth: [deg] about +z; 90 looks along +y from the robot's right side (TALOS faces
+            the right of the image), larger values swing the camera round to the front.
+        elevation: [deg]; negative looks down.
+        track: follow the robot base (the free joint's qpos[0]) in x.
+    """
+
+    lookat: tuple[float, float, float] = (0.1, 0.0, 0.72)
+    distance: float = 3.0
+    azimuth: float = 115.0
+    elevation: float = -10.0
+    track: bool = True
+
+    def __post_init__(self) -> None:
+        if not (self.distance > 0 and math.isfinite(self.distance)):
+            raise ConfigError(f"camera distance {self.distance} m must be a finite number > 0")
+        if not -90.0 <= self.elevation <= 90.0:
+            raise ConfigError(f"camera elevation {self.elevation} deg is outside -90..90")
+        if len(self.lookat) != 3 or not all(math.isfinite(v) for v in self.lookat):
+            raise ConfigError(f"camera lookat {self.lookat} must be 3 finite numbers [m]")
+
+
+DEFAULT_CAMERA = Camera()
+
+
+def _mujoco_gl() -> str:
+    return os.environ.get("MUJOCO_GL", "")
+
+
+@functools.cache
+def _late_egl_switch() -> bool:
+    """Use EGL contexts if MuJoCo chose GLFW only because MUJOCO_GL was unset when imported.
+
+    Applies on Linux with no X11/Wayland display (where GLFW cannot work) and with PyOpenGL not
+    yet imported for another platform. Returns whether the switch was made; runs once.
+    """
+    if _MUJOCO_IMPORT_ERROR is not None or not _MUJOCO_PREIMPORTED or _MUJOCO_GL_WAS_SET:
+        return False
+    if not sys.platform.startswith("linux") or _mujoco_gl() != "egl":
+        return False
+    if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
+        return False
+    if "OpenGL" in sys.modules and os.environ.get("PYOPENGL_PLATFORM", "").lower() != "egl":
+        return False
+    gl_context = getattr(sys.modules.get(mujoco.Renderer.__module__), "gl_context", None)
+    if gl_context is None or not hasattr(gl_context, "GLContext"):
+        return False
+    try:
+        from mujoco.egl import GLContext as EglContext
+    except Exception as exc:  # no libEGL, or PyOpenGL bound elsewhere: keep MuJoCo's choice
+        log.debug("cannot switch MuJoCo to EGL: %s", exc)
+        return False
+    gl_context.GLContext = EglContext
+    log.warning(
+        "mujoco was imported with MUJOCO_GL unset (GLFW, needs a display); rendering with EGL "
+        "instead. Export MUJOCO_GL=egl before starting Python to avoid this."
+    )
+    return True
+
+
+def _failure_message(what: str, exc: BaseException | None) -> str:
+    parts = [f"{what} (MUJOCO_GL={_mujoco_gl()!r})"]
+    if exc is not None:
+        parts[0] += f": {type(exc).__name__}: {str(exc).strip() or 'no message'}"
+    if _MUJOCO_PREIMPORTED and not _MUJOCO_GL_WAS_SET and not _late_egl_switch():
+        parts.append(
+            "mujoco was imported before talos_sts.render with MUJOCO_GL unset, so MuJoCo chose "
+            "GLFW (needs a display); export MUJOCO_GL=egl before starting Python."
+        )
+    parts.append(INSTALL_HINT)
+    return ". ".join(p.rstrip(".") for p in parts) + "."
+
+
+@functools.cache
+def rendering_available() -> tuple[bool, str]:
+    """Whether off-screen rendering works in this process, and a message saying why (not).
+
+    Makes a 16x16 renderer of a one-box model once and caches the answer (0.1-0.3 s the first
+    time). Never raises: a missing EGL/OSMesa, an unknown ``MUJOCO_GL`` or a driver error gives
+    ``(False, message)``, the message naming the packages to install.
+    """
+    if _MUJOCO_IMPORT_ERROR is not None:
+        msg = _failure_message("MuJoCo could not load its OpenGL backend", _MUJOCO_IMPORT_ERROR)
+        log.info("rendering unavailable: %s", msg)
+        return False, msg
+    _late_egl_switch()
+    try:
+        model = mujoco.MjModel.from_xml_string(_PROBE_XML)
+        renderer = mujoco.Renderer(model, 16, 16)
+        try:
+            data = mujoco.MjData(model)
+            mujoco.mj_forward(model, data)
+            renderer.update_scene(data)
+            renderer.render()
+        finally:
+            renderer.close()
+    except Exception as exc:
+        msg = _failure_message("MuJoCo could not render off-screen", exc)
+        log.info("rendering unavailable: %s", msg)
+        return False, msg
+    return True, f"off-screen rendering works (MUJOCO_GL={_mujoco_gl()!r})"
+
+
+def _require_mujoco() -> None:
+    if _MUJOCO_IMPORT_ERROR is not None:
+        raise RenderError(
+            _failure_message("MuJoCo could not load its OpenGL backend", _MUJOCO_IMPORT_ERROR)
+        ) from _MUJOCO_IMPORT_ERROR
+    _late_egl_switch()
+
+
+def _check_size(width: int, height: int) -> None:
+    for name, v in (("width", width), ("height", height)):
+        if not isinstance(v, (int, np.integer)) or not 8 <= v <= 8192:
+            raise ConfigError(f"image {name} {v!r} must be an integer in 8..8192 pixels")
+
+
+def _render_model(
+    model: mujoco.MjModel, width: int, height: int, shadow_size: int | None
+) -> mujoco.MjModel:
+    """``model``, or a copy with a framebuffer of ``width`` x ``height`` [px] at least and the
+    shadow map ``shadow_size`` [px] (the caller's model is never modified)."""
+    g, quality = model.vis.global_, model.vis.quality
+    fits = width <= g.offwidth and height <= g.offheight
+    if fits and (shadow_size is None or shadow_size == quality.shadowsize):
+        return model
+    big = copy.copy(model)
+    big.vis.global_.offwidth = max(width, int(g.offwidth))
+    big.vis.global_.offheight = max(height, int(g.offheight))
+    if shadow_size is not None:
+        big.vis.quality.shadowsize = shadow_size
+    return big
+
+
+class FrameRenderer:
+    """Renders configurations of a model into RGB images, off-screen.
+
+    Use as a context manager (or call :meth:`close`) to free the OpenGL context::
+
+        with FrameRenderer(scene.model, width=640, height=480) as fr:
+            rgb = fr.render(scene.seated_qpos)  # (480, 640, 3) uint8
+
+    Args:
+        model: the compiled scene (``TalosScene.model``). Never modified: a copy is rendered
+            when the image is larger than its off-screen framebuffer (640x480 by default) or
+            ``shadow_size`` differs from the model's (about 20 ms, once).
+        width, height: image size [px].
+        camera: a :class:`Camera`, or the name of a camera of the model (e.g. ``"side"``).
+        shadows: draw shadows of the lights that cast them.
+        shadow_size: side of the shadow map [px]; ``None`` keeps the model's (4096 by default).
+            1024 looks the same at these image sizes and cuts about a third of a frame's time on a
+            software renderer (Mesa llvmpipe), where the shadow pass dominates.
+
+    Raises:
+        RenderError: no working off-screen OpenGL (the message says what to install).
+        ConfigError: bad image size or unknown camera name.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        width: int = 640,
+        height: int = 480,
+        camera: Camera | str = DEFAULT_CAMERA,
+        shadows: bool = True,
+        shadow_size: int | None = 1024,
+    ) -> None:
+        _require_mujoco()
+        _check_size(width, height)
+        if shadow_size is not None and not (
+            isinstance(shadow_size, (int, np.integer)) and 64 <= shadow_size <= 16384
+        ):
+            raise ConfigError(f"shadow_size {shadow_size!r} must be None or an integer 64..16384")
+        self.width = int(width)
+        self.height = int(height)
+        self._renderer: Any = None
+        self.model = _render_model(model, self.width, self.height, shadow_size)
+        self._data = mujoco.MjData(self.model)
+
+        self._option = mujoco.MjvOption()
+        for g in _HIDDEN_GEOM_GROUPS:
+            self._option.geomgroup[g] = 0
+        for g in _HIDDEN_SITE_GROUPS:
+            self._option.sitegroup[g] = 0
+
+        self._camera_spec = camera
+        self._cam = mujoco.MjvCamera()
+        if isinstance(camera, str):
+            cam_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
+            if cam_id < 0:
+                names = [self.model.camera(i).name for i in range(self.model.ncam)]
+                raise ConfigError(
+                    f"the model has no camera {camera!r}; it has {names or 'none'}, "
+                    "or pass a talos_sts.render.Camera"
+                )
+            self._cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
+            self._cam.fixedcamid = cam_id
+        else:
+            self._cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+            self._cam.distance = camera.distance
+            self._cam.azimuth = camera.azimuth
+            self._cam.elevation = camera.elevation
+            self._cam.lookat[:] = camera.lookat
+        # The tracked coordinate is the free joint's x, if the model has one at qpos[0].
+        self._track_x = (
+            isinstance(camera, Camera)
+            and camera.track
+            and self.model.njnt > 0
+            and self.model.jnt_type[0] == mujoco.mjtJoint.mjJNT_FREE
+        )
+
+        try:
+            self._renderer = mujoco.Renderer(self.model, self.height, self.width)
+        except Exception as exc:
+            raise RenderError(_failure_message("could not create a MuJoCo renderer", exc)) from exc
+        self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = bool(shadows)
+
+    def __enter__(self) -> FrameRenderer:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Free the OpenGL context. Idempotent."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def render(self, qpos: NDArray[np.float64]) -> NDArray[np.uint8]:
+        """The image of configuration ``qpos`` (nq,): ``(height, width, 3)`` uint8 RGB.
+
+        Raises:
+            TrajectoryError: ``qpos`` is not (nq,) or not finite.
+            RenderError: the renderer is closed or OpenGL failed.
+        """
+        q = np.asarray(qpos, dtype=float)
+        if q.shape != (self.model.nq,):
+            raise TrajectoryError(f"qpos has shape {q.shape}; the model needs ({self.model.nq},)")
+        if not np.all(np.isfinite(q)):
+            raise TrajectoryError("qpos holds NaN or infinite values; cannot render it")
+        if self._renderer is None:
+            raise RenderError("this FrameRenderer is closed; make a new one")
+        self._data.qpos[:] = q
+        mujoco.mj_forward(self.model, self._data)
+        if self._track_x:
+            assert isinstance(self._camera_spec, Camera)
+            self._cam.lookat[0] = q[0] + self._camera_spec.lookat[0]
+        try:
+            self._renderer.update_scene(self._data, camera=self._cam, scene_option=self._option)
+            img = self._renderer.render()
+        except Exception as exc:
+            raise RenderError(_failure_message("MuJoCo rendering failed", exc)) from exc
+        return np.asarray(img, dtype=np.uint8)
+
+
+# -- files ------------------------------------------------------------------------------------
+
+
+@contextmanager
+def _atomic_path(path: Path) -> Iterator[Path]:
+    """A temporary path next to ``path`` (same suffix); renamed onto ``path`` on success."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def _pil_image(rgb: NDArray[np.uint8]) -> PILImage.Image:
+    from PIL import Image
+
+    return Image.fromarray(np.ascontiguousarray(rgb), mode="RGB")
+
+
+def _save_png(rgb: NDArray[np.uint8], path: Path) -> Path:
+    with _atomic_path(path) as tmp:
+        _pil_image(rgb).save(tmp, format="PNG")
+    log.info("wrote %s (%dx%d)", path, rgb.shape[1], rgb.shape[0])
+    return path
+
+
+def _as_sequence(qpos_seq: NDArray[np.float64], nq: int) -> NDArray[np.float64]:
+    q = np.asarray(qpos_seq, dtype=float)
+    if q.ndim != 2 or q.shape[1] != nq or q.shape[0] < 1:
+        hint = " (for a RolloutResult pass result.qpos[i])" if q.ndim == 3 else ""
+        raise TrajectoryError(f"qpos_seq has shape {q.shape}; expected (T, {nq}) with T >= 1{hint}")
+    return q
+
+
+def render_pose_png(
+    scene_model: mujoco.MjModel,
+    qpos: NDArray[np.float64],
+    path: str | os.PathLike[str],
+    width: int = 640,
+    height: int = 480,
+    camera: Camera | str = DEFAULT_CAMERA,
+    shadows: bool = True,
+) -> Path:
+    """Render one configuration ``qpos`` (nq,) to a ``width`` x ``height`` [px] PNG at ``path``.
+
+    Returns the path written. Raises :class:`RenderError` when rendering is unavailable.
+    """
+    with FrameRenderer(scene_model, width, height, camera, shadows) as fr:
+        rgb = fr.render(qpos)
+    return _save_png(rgb, Path(path))
+
+
+def _font(size: int) -> Any:
+    from PIL import ImageFont
+
+    try:
+        return ImageFont.load_default(size=size)
+    except TypeError:  # Pillow < 10.1 has one bitmap size only
+        return ImageFont.load_default()
+
+
+def _label(tile: NDArray[np.uint8], text: str) -> NDArray[np.uint8]:
+    """``tile`` with ``text`` in white on a dark box in its top-left corner."""
+    from PIL import ImageDraw
+
+    img = _pil_image(tile)
+    draw = ImageDraw.Draw(img)
+    size = max(10, tile.shape[0] // 20)
+    font = _font(size)
+    pad = max(2, size // 4)
+    x0, y0, x1, y1 = draw.textbbox((2 * pad, 2 * pad), text, font=font)
+    draw.rectangle((x0 - pad, y0 - pad, x1 + pad, y1 + pad), fill=(20, 20, 20))
+    draw.text((2 * pad, 2 * pad), text, fill=(255, 255, 255), font=font)
+    return np.asarray(img, dtype=np.uint8)
+
+
+def render_filmstrip(
+    model: mujoco.MjModel,
+    qpos_seq: NDArray[np.float64],
+    path: str | os.PathLike[str],
+    n_frames: int = 6,
+    width: int = 240,
+    height: int = 360,
+    times: NDArray[np.float64] | Sequence[float] | None = None,
+    camera: Camera | str = DEFAULT_CAMERA,
+    gap: int = 4,
+    shadows: bool = True,
+) -> Path:
+    """Render ``n_frames`` evenly spaced states of ``qpos_seq`` (T, nq) side by side to a PNG.
+
+    Each tile is ``width`` x ``height`` [px]; tiles are separated by ``gap`` [px] of white, so
+    the strip is ``n_frames * width + (n_frames - 1) * gap`` px wide and ``height`` px high.
+    With ``times`` (T,) [s] each tile is labelled ``t = 1.23 s``. When T < ``n_frames`` every
+    state is drawn once. Returns the path written.
+    """
+    q = _as_sequence(qpos_seq, model.nq)
+    if not isinstance(n_frames, (int, np.integer)) or n_frames < 1:
+        raise ConfigError(f"n_frames {n_frames!r} must be an integer >= 1")
+    if not isinstance(gap, (int, np.integer)) or gap < 0:
+        raise ConfigError(f"gap {gap!r} must be an integer >= 0 pixels")
+    t: NDArray[np.float64] | None = None
+    if times is not None:
+        t = np.asarray(times, dtype=float)
+        if t.shape != (q.shape[0],):
+            raise TrajectoryError(f"times has shape {t.shape}; expected ({q.shape[0]},)")
+    n = min(int(n_frames), q.shape[0])
+    idx = np.unique(np.round(np.linspace(0, q.shape[0] - 1, n)).astype(int))
+    tiles: list[NDArray[np.uint8]] = []
+    with FrameRenderer(model, width, height, camera, shadows) as fr:
+        for i in idx:
+            tile = fr.render(q[i])
+            if t is not None:
+                tile = _label(tile, f"t = {t[i]:.2f} s")
+            tiles.append(tile)
+    strip = np.full((height, len(tiles) * width + (len(tiles) - 1) * gap, 3), 255, np.uint8)
+    for k, tile in enumerate(tiles):
+        x = k * (width + gap)
+        strip[:, x : x + width] = tile
+    return _save_png(strip, Path(path))
+
+
+def frame_indices(times: NDArray[np.float64], fps: float) -> NDArray[np.int64]:
+    """Indices into ``times`` (T,) [s, increasing] of the states shown at ``fps`` [1/s].
+
+    Frame k shows the state nearest to ``times[0] + k / fps``; there are
+    ``floor((times[-1] - times[0]) * fps) + 1`` frames.
+    """
+    t = np.asarray(times, dtype=float)
+    if t.ndim != 1 or t.size < 1 or not np.all(np.isfinite(t)):
+        raise TrajectoryError(f"times must be a finite 1-D array; got shape {t.shape}")
+    if t.size > 1 and np.any(np.diff(t) <= 0):
+        raise TrajectoryError("times must be strictly increasing")
+    if not (fps > 0 and math.isfinite(fps)):
+        raise ConfigError(f"fps {fps} must be a finite number > 0")
+    n = math.floor((t[-1] - t[0]) * fps + 1e-9) + 1
+    if t.size == 1:
+        return np.zeros(n, dtype=np.int64)
+    want = t[0] + np.arange(n) / fps
+    hi = np.clip(np.searchsorted(t, want), 1, t.size - 1)
+    lo = hi - 1
+    nearest = np.where(np.abs(t[hi] - want) < np.abs(want - t[lo]), hi, lo)
+    return nearest.astype(np.int64)
+
+
+def _round_to_block(v: int) -> int:
+    return max(_MACRO_BLOCK, (int(v) // _MACRO_BLOCK) * _MACRO_BLOCK)
+
+
+def write_mp4(
+    model: mujoco.MjModel,
+    qpos_seq: NDArray[np.float64],
+    times: NDArray[np.float64] | Sequence[float],
+    path: str | os.PathLike[str],
+    fps: float = 30.0,
+    width: int = 640,
+    height: int = 360,
+    camera: Camera | str = DEFAULT_CAMERA,
+    shadows: bool = True,
+    quality: float = 7.0,
+) -> Path:
+    """Write the motion ``qpos_seq`` (T, nq) at ``times`` (T,) [s] as an H.264 MP4 at ``path``.
+
+    States are subsampled to ``fps`` [frames/s] (see :func:`frame_indices`), so the video plays
+    in real time: ``floor(duration * fps) + 1`` frames. ``width`` and ``height`` [px] are
+    rounded down to multiples of 8 (what the encoder needs). The encoder is imageio's ffmpeg
+    writer with the ffmpeg binary bundled in ``imageio-ffmpeg``; ``quality`` is imageio's
+    0..10 scale. Returns the path written.
+    """
+    q = _as_sequence(qpos_seq, model.nq)
+    t = np.asarray(times, dtype=float)
+    if t.shape != (q.shape[0],):
+        raise TrajectoryError(f"times has shape {t.shape}; expected ({q.shape[0]},)")
+    idx = frame_indices(t, fps)
+    _check_size(width, height)
+    w, h = _round_to_block(width), _round_to_block(height)
+    if (w, h) != (width, height):
+        log.info("video size %dx%d rounded to %dx%d for the encoder", width, height, w, h)
+    try:
+        import imageio.v2 as imageio
+    except ImportError as exc:
+        raise RenderError("writing MP4 needs 'imageio' and 'imageio-ffmpeg' (pip install)") from exc
+
+    path = Path(path)
+    with FrameRenderer(model, w, h, camera, shadows) as fr, _atomic_path(path) as tmp:
+        writer = imageio.get_writer(
+            str(tmp),
+            format="FFMPEG",
+            mode="I",
+            fps=float(fps),
+            codec="libx264",
+            pixelformat="yuv420p",
+            quality=quality,
+            macro_block_size=_MACRO_BLOCK,
+            ffmpeg_log_level="error",
+        )
+        try:
+            for i in idx:
+                writer.append_data(fr.render(q[i]))
+        finally:
+            writer.close()
+    log.info("wrote %s (%d frames, %dx%d, %.1f fps)", path, idx.size, w, h, fps)
+    return path
