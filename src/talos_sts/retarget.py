@@ -1,0 +1,196 @@
+"""Human sit-to-stand angles -> TALOS joint targets, with a kinematic feasibility report.
+
+Pipeline: read a recording (``talos_sts.motion``), extract and process the six sagittal angles,
+map them with :func:`talos_sts.sagittal.talos_targets_from_sagittal` (offsets so that a human
+standing upright maps to TALOS standing balanced), clip to the URDF's ranges and report every
+clipped sample. Defaults, documented:
+
+* ``time_scale = 1.5``: TALOS (90 kg, torso pitch limited to 78 N m) cannot follow a brisk 1.7 s
+  human rise; 1.5 times slower it can, with help.
+* ``max_shoulder_deg = 25``: TALOS's arms weigh 9.5 kg each, and with them raised forward gravity
+  alone needs the torso pitch's whole 78 N m; shoulder flexion above this is clipped (reported).
+* ``blend_s = 0.5``: the targets blend (minimum jerk) from TALOS's seated pose into the
+  demonstration's first frame, since a human's seated angles are not TALOS's.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from talos_sts.errors import ConfigError
+from talos_sts.motion import read_motion
+from talos_sts.motion.processing import ProcessedDemo, ProcessingConfig, process
+from talos_sts.motion.synthetic import demo_path
+from talos_sts.motion.types import JointAngles
+from talos_sts.sagittal import SAGITTAL_ANGLES, talos_targets_from_sagittal
+from talos_sts.scene import SIDES, TalosScene, _place_on_floor, _pose_qpos
+from talos_sts.trajectory import JointTrajectory, _smoothstep5
+
+
+@dataclass(frozen=True)
+class RetargetConfig:
+    time_scale: float = 1.5
+    max_shoulder_deg: float = 25.0
+    blend_s: float = 0.5
+    dt: float = 0.01  # [s] of the target samples
+
+    def __post_init__(self) -> None:
+        if self.time_scale <= 0 or self.dt <= 0 or self.blend_s < 0:
+            raise ConfigError("time_scale and dt must be > 0, blend_s >= 0")
+
+
+@dataclass
+class Retargeted:
+    human: JointAngles  # processed human angles [rad], time from 0
+    trajectory: JointTrajectory  # TALOS targets [rad], time from 0 (blend first)
+    feasibility: dict[str, Any] = field(default_factory=dict)
+    synthetic: bool = False
+
+
+def retarget_angles(
+    angles: JointAngles, scene: TalosScene, config: RetargetConfig | None = None, source: str = ""
+) -> Retargeted:
+    cfg = config or RetargetConfig()
+    t_h = (angles.time - angles.time[0]) * cfg.time_scale
+    human = {n: np.asarray(getattr(angles, n), dtype=float) for n in SAGITTAL_ANGLES}
+    shoulder_cap = math.radians(cfg.max_shoulder_deg)
+    n_shoulder = int(np.sum(human["shoulder"] > shoulder_cap))
+    human["shoulder"] = np.minimum(human["shoulder"], shoulder_cap)
+    t = np.arange(0.0, cfg.blend_s + t_h[-1] + cfg.dt / 2, cfg.dt)
+    tm = np.clip(t - cfg.blend_s, 0.0, None)
+    sampled = {n: np.interp(tm, t_h, v) for n, v in human.items()}
+    targets = talos_targets_from_sagittal(**sampled, ankle_offset=scene.standing_ankle_offset)
+    names = tuple(targets)
+    values = np.column_stack([targets[n] for n in names])
+    seated = scene.targets_of(scene.seated_qpos)[[scene.joint_index(n) for n in names]]
+    if cfg.blend_s > 0:
+        s = _smoothstep5(t / cfg.blend_s)[:, None]
+        values = np.where(t[:, None] < cfg.blend_s, seated * (1 - s) + values * s, values)
+    lo, hi = scene.joint_ranges[[scene.joint_index(n) for n in names]].T
+    clipped = {
+        n: int(np.sum((values[:, j] < lo[j] - 1e-9) | (values[:, j] > hi[j] + 1e-9)))
+        for j, n in enumerate(names)
+    }
+    values = np.clip(values, lo, hi)
+    traj = JointTrajectory(t, names, values, source=source or "retargeted demonstration")
+    feas = feasibility(scene, traj)
+    feas["clipped_samples"] = {k: v for k, v in clipped.items() if v}
+    feas["shoulder_flexion_clipped_samples"] = n_shoulder
+    feas["config"] = asdict(cfg)
+    return Retargeted(angles.with_time(t_h), traj, feas)
+
+
+def feasibility(scene: TalosScene, traj: JointTrajectory, n: int = 60) -> dict[str, Any]:
+    """Kinematic checks along the targets with the feet held flat on the floor: the pelvis's
+    height at the start against the seat, and the centre of mass's path relative to the feet."""
+    m = scene.model
+    d = mujoco.MjData(m)
+    idx = np.linspace(0, traj.time.size - 1, n).round().astype(int)
+    com_ahead, pelvis_z = [], []
+    for k in idx:
+        q = _place_on_floor(
+            m,
+            _pose_qpos(
+                m, scene.joint_names, dict(zip(traj.joint_names, traj.values[k], strict=True))
+            ),
+        )
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        soles = np.mean([d.site(f"sole_{s}").xpos for s in SIDES], axis=0)
+        com_ahead.append(float(d.subtree_com[m.body("base_link").id][0] - soles[0]))
+        pelvis_z.append(float(d.xpos[m.body("base_link").id][2]))
+    seated_z = float(scene.seated_qpos[2])
+    half_foot = 0.11
+    return {
+        "feet_flat": "held flat by construction (the base pitch follows the legs)",
+        "pelvis_start_height_m": pelvis_z[0],
+        "pelvis_seated_height_m": seated_z,
+        "pelvis_starts_on_seat": abs(pelvis_z[0] - seated_z) < 0.03,
+        "com_ahead_of_feet_m": {"time_s": traj.time[idx].tolist(), "value": com_ahead},
+        "com_over_feet_at_end": abs(com_ahead[-1]) < half_foot,
+        "com_reaches_feet": bool(max(com_ahead) > -half_foot),
+    }
+
+
+def retarget_file(
+    spec: str | Path,
+    scene: TalosScene,
+    *,
+    fmt: str = "auto",
+    markers: Path | None = None,
+    cycle: int = 0,
+    config: RetargetConfig | None = None,
+) -> Retargeted:
+    """Read, process and retarget a recording; ``spec == "demo"`` is the bundled demonstration."""
+    synthetic = str(spec) == "demo"
+    path = demo_path() if synthetic else Path(spec)
+    data = read_motion(path, fmt)
+    pcfg = ProcessingConfig(cycle=cycle)
+    if markers is not None:
+        from talos_sts.motion.angles import AngleConfig
+        from talos_sts.motion.landmarks import load_landmark_map
+
+        pcfg = ProcessingConfig(
+            cycle=cycle, angles=AngleConfig(landmarks=load_landmark_map(markers))
+        )
+    demo: ProcessedDemo = process(data, pcfg)
+    label = "bundled synthetic demonstration" if synthetic else str(path)
+    res = retarget_angles(demo.angles, scene, config, source=label)
+    res.synthetic = synthetic
+    res.feasibility["cycles_found"] = [c.describe() for c in demo.cycles]
+    res.feasibility["cycle"] = demo.cycle
+    res.feasibility["source"] = label
+    res.feasibility["synthetic"] = synthetic
+    return res
+
+
+def demo_trajectory(scene: TalosScene) -> tuple[JointTrajectory, JointAngles]:
+    res = retarget_file("demo", scene)
+    return res.trajectory, res.human
+
+
+def write_retarget(res: Retargeted, scene: TalosScene, out: Path) -> list[Path]:
+    """human_angles.csv, talos_targets.csv, retarget.npz, feasibility.json, retarget.png."""
+    from talos_sts.plots import plot_angles
+
+    out.mkdir(parents=True, exist_ok=True)
+    files = [out / "human_angles.csv", out / "talos_targets.csv", out / "retarget.npz"]
+    res.human.to_csv(files[0])
+    res.trajectory.to_csv(files[1])
+    np.savez_compressed(
+        files[2],
+        human_time=res.human.time,
+        **{f"human_{n}": getattr(res.human, n) for n in SAGITTAL_ANGLES},
+        time=res.trajectory.time,
+        talos_targets=res.trajectory.values,
+        joint_names=np.array(res.trajectory.joint_names),
+    )
+    files.append(out / "feasibility.json")
+    files[-1].write_text(json.dumps(res.feasibility, indent=2, default=float))
+    tr = res.trajectory
+    human = {
+        n: np.degrees(np.interp(tr.time - tr.time[0] - 0.0, res.human.time, getattr(res.human, n)))
+        for n in SAGITTAL_ANGLES
+    }
+    talos = {
+        "ankle": -np.degrees(tr.values[:, tr.joint_names.index("leg_left_5_joint")]),
+        "knee": np.degrees(tr.values[:, tr.joint_names.index("leg_left_4_joint")]),
+        "hip": -np.degrees(tr.values[:, tr.joint_names.index("leg_left_3_joint")]),
+        "trunk": np.degrees(tr.values[:, tr.joint_names.index("torso_2_joint")]),
+        "shoulder": np.degrees(tr.values[:, tr.joint_names.index("arm_left_2_joint")]),
+        "elbow": -np.degrees(tr.values[:, tr.joint_names.index("arm_left_4_joint")]),
+    }
+    files.append(
+        plot_angles(
+            tr.time, {"human [deg]": human, "TALOS target [deg]": talos}, out / "retarget.png"
+        )
+    )
+    return files
