@@ -1,0 +1,640 @@
+"""Performance benchmark of talos-sts on the default model, in one run.
+
+Measures, on ``build_scene(SceneConfig())`` and the default demonstration:
+
+* ceiling: raw ``mujoco.rollout`` steps/s with the controls precomputed, 1 and 2 threads (the
+  same (N, T, nu) control array the project's evaluation builds, so the physics is identical);
+* the project's evaluation: ``StandUpProblem.evaluate`` evaluations/s and steps/s for batches
+  1, 8, 64 and ``ratio_to_ceiling`` (largest batch vs the multi-thread ceiling), plus where the
+  time outside the rollout goes;
+* a naive baseline: ``mujoco.mj_step`` in a Python loop, targets interpolated and the pull
+  evaluated per step in Python, ``data.ctrl`` set every step;
+* end-to-end: SLSQP at m = 6 to convergence and the GA with 3,000 evaluations, beside the
+  paper's 41 s (fmincon) and 4,922 s (GA) on an i7;
+* scaling: evaluation time vs simulated duration and vs the RBF count m.
+
+Writes ``bench.json`` into ``--out`` (default ``$BENCH_OUT`` or ``results/bench``) and prints a
+table. ``--quick`` is a smoke run (< about 60 s) with small batches and few evaluations; its JSON
+says ``"quick": true`` and its numbers are not the benchmark. Timings use ``time.perf_counter``
+after a warm-up call; short measurements are repeated and the best (and median) kept. The machine
+may be shared: the load average at start and end is recorded beside the numbers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import datetime as dt
+import functools
+import importlib
+import json
+import logging
+import os
+import platform
+import statistics
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import mujoco.rollout
+import numpy as np
+from numpy.typing import NDArray
+
+from talos_sts.costs import total_cost
+from talos_sts.optimize import minimize
+from talos_sts.scene import SceneConfig, TalosScene, build_scene
+from talos_sts.sim import Simulator
+from talos_sts.standup import StandUpConfig, StandUpProblem
+from talos_sts.trajectory import JointTrajectory, builtin_standup
+
+log = logging.getLogger("bench")
+
+FloatArray = NDArray[np.float64]
+
+PAPER_FMINCON_S = 41.0
+PAPER_GA_S = 4922.0
+CTRL_SPEC = int(mujoco.mjtState.mjSTATE_CTRL)
+STATE_SPEC = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
+
+# (key, comparison, threshold): the targets this benchmark checks.
+TARGETS: tuple[tuple[str, str, float], ...] = (
+    ("ratio_to_ceiling", ">=", 0.9),
+    ("slsqp_m6_wall_s", "<=", 4.0),
+    ("ga_3000_wall_s", "<=", 60.0),
+    ("speedup_vs_naive", ">=", 5.0),
+)
+
+
+@dataclass(frozen=True)
+class Plan:
+    """How much each section measures (full or quick)."""
+
+    quick: bool
+    repeats: int
+    batches: tuple[int, ...]
+    naive_rollouts: int
+    naive_steps: int | None  # None: the problem's full rollout length
+    slsqp_max_evals: int
+    slsqp_maxiter: int | None  # None: the solver's default
+    ga_evals: int
+    scaling_durations: tuple[float, ...]
+    scaling_ms: tuple[int, ...]
+    scaling_batch: int
+
+    @property
+    def big(self) -> int:
+        return max(self.batches)
+
+
+FULL = Plan(
+    quick=False,
+    repeats=3,
+    batches=(1, 8, 64),
+    naive_rollouts=2,
+    naive_steps=None,
+    slsqp_max_evals=2000,
+    slsqp_maxiter=None,
+    ga_evals=3000,
+    scaling_durations=(1.0, 2.0, 4.0),
+    scaling_ms=(6, 20),
+    scaling_batch=16,
+)
+QUICK = Plan(
+    quick=True,
+    repeats=2,
+    batches=(1, 8),
+    naive_rollouts=1,
+    naive_steps=500,
+    slsqp_max_evals=2000,
+    slsqp_maxiter=1,
+    ga_evals=40,
+    scaling_durations=(1.0, 2.0),
+    scaling_ms=(6, 20),
+    scaling_batch=4,
+)
+
+
+@dataclass(frozen=True)
+class Timing:
+    best: float
+    median: float
+    samples: tuple[float, ...]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"best_s": self.best, "median_s": self.median, "samples_s": list(self.samples)}
+
+
+def timed(fn: Callable[[], object], repeats: int, warmup: int = 1) -> Timing:
+    """Best and median wall time [s] of ``fn()`` over ``repeats`` calls after ``warmup``."""
+    for _ in range(warmup):
+        fn()
+    samples = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        samples.append(time.perf_counter() - t0)
+    return Timing(min(samples), statistics.median(samples), tuple(samples))
+
+
+def timed_interleaved(
+    fns: Sequence[Callable[[], object]], repeats: int, warmup: int = 1
+) -> list[Timing]:
+    """Like :func:`timed` for several functions, alternating them so that a change in the
+    machine's load hits all of them alike (their ratio is what matters)."""
+    for _ in range(warmup):
+        for fn in fns:
+            fn()
+    samples: list[list[float]] = [[] for _ in fns]
+    for _ in range(repeats):
+        for i, fn in enumerate(fns):
+            t0 = time.perf_counter()
+            fn()
+            samples[i].append(time.perf_counter() - t0)
+    return [Timing(min(s), statistics.median(s), tuple(s)) for s in samples]
+
+
+def load_avg() -> list[float] | None:
+    try:
+        return [round(v, 2) for v in os.getloadavg()]
+    except OSError:  # pragma: no cover - not on every platform
+        return None
+
+
+def default_demonstration(scene: TalosScene) -> tuple[JointTrajectory, str]:
+    """The retargeted human demonstration if the project has one, else ``builtin_standup``."""
+    try:
+        retarget = importlib.import_module("talos_sts.retarget")
+    except ImportError:
+        retarget = None
+    if retarget is not None:
+        for name in ("default_demonstration", "load_default_demo", "default_demo", "load_demo"):
+            loader = getattr(retarget, name, None)
+            if not callable(loader):
+                continue
+            try:
+                traj = loader(scene)
+            except Exception as exc:  # a loader of another signature or a missing file
+                log.warning("talos_sts.retarget.%s(scene) failed (%s); trying on", name, exc)
+                continue
+            if isinstance(traj, JointTrajectory):
+                return traj, f"talos_sts.retarget.{name}"
+    return builtin_standup(scene), "builtin_standup (no retargeted demonstration available)"
+
+
+def sample_weights(problem: StandUpProblem, n: int, seed: int) -> FloatArray:
+    """n candidate weight vectors, uniform within the problem's bounds (a GA-like batch)."""
+    rng = np.random.default_rng(seed)
+    return rng.uniform(problem.lower, problem.upper, size=(n, problem.dim))
+
+
+# ----------------------------------------------------------------------------------------------
+# sections
+
+
+def bench_throughput(
+    problem: StandUpProblem, plan: Plan, seed: int
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Ceiling (raw rollout, 1 and 2 threads) and the project's evaluate at each batch size."""
+    model = problem.scene.model
+    T = problem.n_steps
+    X = sample_weights(problem, plan.big, seed)
+    ctrl = problem.sim.controls(problem.targets, problem.hand_force(X))  # (N, T, nu)
+    state0 = np.tile(problem.sim.initial_state(), (plan.big, 1))
+    data1 = mujoco.MjData(model)
+    datas2 = [mujoco.MjData(model) for _ in range(2)]
+    pool2 = mujoco.rollout.Rollout(nthread=2)
+
+    def ceiling1() -> object:
+        return mujoco.rollout.rollout(model, data1, state0, ctrl, control_spec=CTRL_SPEC)
+
+    def ceiling2() -> object:
+        return pool2.rollout(model, datas2, state0, ctrl, control_spec=CTRL_SPEC)
+
+    def evaluate_big() -> object:
+        return problem.evaluate(X)
+
+    try:
+        t_ceil1 = timed(ceiling1, max(1, plan.repeats - 1))
+        # The ratio is the headline: measure the 2-thread ceiling and evaluate alternately.
+        t_ceil2, t_eval_big = timed_interleaved([ceiling2, evaluate_big], plan.repeats)
+    finally:
+        pool2.close()
+
+    steps = plan.big * T
+    ceiling = {
+        "batch": plan.big,
+        "rollout_steps": T,
+        "threads_1": {"steps_per_s": steps / t_ceil1.best, **t_ceil1.to_dict()},
+        "threads_2": {"steps_per_s": steps / t_ceil2.best, **t_ceil2.to_dict()},
+    }
+
+    per_batch: dict[str, Any] = {}
+    for b in plan.batches:
+        if b == plan.big:
+            t = t_eval_big
+        else:
+            Xb = X[:b]
+            t = timed(functools.partial(problem.evaluate, Xb), plan.repeats + 2)
+        per_batch[str(b)] = {
+            "evals_per_s": b / t.best,
+            "steps_per_s": b * T / t.best,
+            "ms_per_eval": 1e3 * t.best / b,
+            **t.to_dict(),
+        }
+
+    # Where evaluate's time goes outside the rollout (cheap parts, timed on their own; the
+    # rollout itself is the ceiling measured above on the same controls).
+    result = problem.simulate(X)
+    t_hf = timed(lambda: problem.hand_force(X), 5)
+    hf = problem.hand_force(X)
+    t_ctrl = timed(lambda: problem.sim.controls(problem.targets, hf), 5)
+    t_terms = timed(lambda: problem.terms_of(X, result), 5)
+    raw = problem.terms_of(X, result)
+    t_cost = timed(lambda: total_cost(raw, problem.config.k), 5)
+    parts = t_hf.best + t_ctrl.best + t_terms.best + t_cost.best
+    breakdown = {
+        "batch": plan.big,
+        "evaluate_ms": 1e3 * t_eval_big.best,
+        "raw_rollout_ms": 1e3 * t_ceil2.best,
+        "hand_force_ms": 1e3 * t_hf.best,
+        "controls_ms": 1e3 * t_ctrl.best,
+        "terms_of_ms": 1e3 * t_terms.best,
+        "total_cost_ms": 1e3 * t_cost.best,
+        # the rest: state broadcast, result slicing and divergence checks in Simulator.rollout
+        "residual_ms": 1e3 * (t_eval_big.best - t_ceil2.best - parts),
+        "non_rollout_fraction": 1.0 - t_ceil2.best / t_eval_big.best,
+    }
+    return {"ceiling": ceiling, "evaluate": per_batch, "breakdown": breakdown}, {
+        "ceiling_steps_per_s": steps / t_ceil2.best,
+        "ceiling_steps_per_s_1thread": steps / t_ceil1.best,
+        "eval_steps_per_s_batch64": per_batch[str(plan.big)]["steps_per_s"],
+        "ratio_to_ceiling": t_ceil2.best / t_eval_big.best,
+        "ms_per_eval_batch64": per_batch[str(plan.big)]["ms_per_eval"],
+        "ms_per_eval_batch1": per_batch["1"]["ms_per_eval"],
+    }
+
+
+def naive_rollout(
+    problem: StandUpProblem, w: FloatArray, n_steps: int, data: mujoco.MjData
+) -> FloatArray:
+    """One rollout the straightforward way: per step, interpolate the demonstration's targets
+    and the RBF pull in Python, set ``data.ctrl``, ``mj_step``, keep the sensors.
+    Returns sensordata (n_steps, nsensordata)."""
+    scene, traj = problem.scene, problem.trajectory
+    model = scene.model
+    nj = scene.n_joints
+    timestep = model.opt.timestep
+    cols = [scene.joint_index(n) for n in traj.joint_names]
+    held = scene.targets_of(scene.seated_qpos)
+    lo, hi = scene.joint_ranges.T
+    fmax = scene.config.hand_force_max
+    mujoco.mj_resetData(model, data)
+    data.qpos[:] = scene.seated_qpos
+    mujoco.mj_forward(model, data)
+    sens = np.empty((n_steps, model.nsensordata))
+    for k in range(n_steps):
+        t = (k + 1) * timestep
+        tt = t + traj.time[0]
+        i = int(np.clip(np.searchsorted(traj.time, tt, side="right") - 1, 0, traj.time.size - 2))
+        a = min(max((tt - traj.time[i]) / (traj.time[i + 1] - traj.time[i]), 0.0), 1.0)
+        target = held.copy()
+        target[cols] = traj.values[i] + a * (traj.values[i + 1] - traj.values[i])
+        x = min(t / problem.motion_s, 1.0)
+        f = min(max(float(problem.basis.phi(x)[0] @ w), 0.0), fmax)
+        data.ctrl[:nj] = np.clip(target, lo, hi)
+        data.ctrl[nj:] = f
+        mujoco.mj_step(model, data)
+        sens[k] = data.sensordata
+    return sens
+
+
+def bench_naive(problem: StandUpProblem, plan: Plan, seed: int) -> dict[str, Any]:
+    model = problem.scene.model
+    n_steps = plan.naive_steps or problem.n_steps
+    w = sample_weights(problem, 1, seed)[0]
+    data = mujoco.MjData(model)
+
+    def run() -> object:
+        for _ in range(plan.naive_rollouts):
+            naive_rollout(problem, w, n_steps, data)
+        return None
+
+    t = timed(run, plan.repeats)
+    steps = plan.naive_rollouts * n_steps
+    # Sanity: the naive loop simulates the same thing as the project's rollout.
+    ref = problem.simulate(w[None]).sensordata[0, :n_steps]
+    mine = naive_rollout(problem, w, n_steps, data)
+    head = problem.scene.sensors["head_pos"]
+    sl = slice(head.start, head.start + head.dim)
+    return {
+        "steps": steps,
+        "steps_per_s": steps / t.best,
+        "head_pos_max_abs_diff_vs_project_m": float(np.max(np.abs(ref[:, sl] - mine[:, sl]))),
+        **t.to_dict(),
+    }
+
+
+def bench_end_to_end(problem: StandUpProblem, plan: Plan, seed: int) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    slsqp_opts: dict[str, Any] = {}
+    if plan.slsqp_maxiter is not None:
+        slsqp_opts["maxiter"] = plan.slsqp_maxiter
+    # no stall stop: the GA spends the whole budget, as the paper's did
+    ga_opts: dict[str, Any] = {"stall_generations": None, "max_gen": 100_000}
+    if plan.quick:
+        ga_opts["pop_size"] = 20
+    runs: list[tuple[str, str, int, dict[str, Any], float]] = [
+        ("slsqp_m6", "slsqp", plan.slsqp_max_evals, slsqp_opts, PAPER_FMINCON_S),
+        ("ga", "ga", plan.ga_evals, ga_opts, PAPER_GA_S),
+    ]
+    for key, solver, max_evals, opts, paper_s in runs:
+        t0 = time.perf_counter()
+        res = minimize(problem, solver, seed=seed, max_evals=max_evals, options=opts)
+        wall = time.perf_counter() - t0
+        out[key] = {
+            "solver": solver,
+            "wall_s": wall,
+            "solver_wall_time_s": res.wall_time_s,
+            "fun": res.fun,
+            "fun0": res.fun0,
+            "nfev": res.nfev,
+            "nit": res.nit,
+            "success": res.success,
+            "message": res.message,
+            "max_evals": max_evals,
+            "options": opts,
+            "ms_per_eval": 1e3 * wall / max(1, res.nfev),
+            "paper_s": paper_s,
+            "speedup_vs_paper": paper_s / wall,
+            "x": [float(v) for v in res.x],
+        }
+    return out
+
+
+def bench_scaling(problem: StandUpProblem, plan: Plan, seed: int) -> dict[str, Any]:
+    """Evaluation time vs simulated duration (motion 75 %, settle 25 %) and vs m."""
+    scene, sim = problem.scene, problem.sim
+    b = plan.scaling_batch
+    vs_duration = []
+    for dur in plan.scaling_durations:
+        traj = builtin_standup(scene, duration=0.75 * dur)
+        p = StandUpProblem(scene, traj, StandUpConfig(m=6, settle_s=0.25 * dur), sim=sim)
+        X = sample_weights(p, b, seed)
+        t = timed(functools.partial(p.evaluate, X), plan.repeats)
+        vs_duration.append(
+            {
+                "simulated_s": dur,
+                "steps": p.n_steps,
+                "batch": b,
+                "ms_per_eval": 1e3 * t.best / b,
+                "steps_per_s": b * p.n_steps / t.best,
+                **t.to_dict(),
+            }
+        )
+    vs_m = []
+    for m in plan.scaling_ms:
+        p = StandUpProblem(scene, problem.trajectory, StandUpConfig(m=m), sim=sim)
+        X = sample_weights(p, b, seed)
+        t = timed(functools.partial(p.evaluate, X), plan.repeats)
+        vs_m.append(
+            {
+                "m": m,
+                "steps": p.n_steps,
+                "batch": b,
+                "ms_per_eval": 1e3 * t.best / b,
+                "steps_per_s": b * p.n_steps / t.best,
+                **t.to_dict(),
+            }
+        )
+    return {"vs_duration": vs_duration, "vs_m": vs_m}
+
+
+# ----------------------------------------------------------------------------------------------
+# report
+
+
+def targets_of(flat: dict[str, Any], quick: bool) -> dict[str, Any]:
+    """Each target with its value and whether it is met (``None``: not measured, or a quick
+    run's shortened solver runs, which say nothing about the real ones)."""
+    out = {}
+    for key, op, threshold in TARGETS:
+        value = flat.get(key)
+        met = None
+        comparable = not (quick and key in ("slsqp_m6_wall_s", "ga_3000_wall_s"))
+        if comparable and isinstance(value, (int, float)):
+            met = bool(value >= threshold) if op == ">=" else bool(value <= threshold)
+        out[key] = {"target": f"{op} {threshold:g}", "value": value, "met": met}
+    return out
+
+
+def _fmt(v: object) -> str:
+    if isinstance(v, bool) or v is None:
+        return str(v)
+    if isinstance(v, int):
+        return f"{v:,}"
+    if isinstance(v, float):
+        if v == 0 or 1e-3 <= abs(v) < 1e6:
+            return f"{v:,.3g}" if abs(v) < 100 else f"{v:,.0f}"
+        return f"{v:.3g}"
+    return str(v)
+
+
+def print_table(report: dict[str, Any]) -> None:
+    rows: list[tuple[str, str, str]] = []
+    thr = report["throughput"]
+    c = thr["ceiling"]
+    rows.append(("", "", ""))
+    for k in ("threads_1", "threads_2"):
+        rows.append(
+            (
+                f"ceiling raw rollout, {k[-1]} thread(s)",
+                f"{_fmt(c[k]['steps_per_s'])} steps/s",
+                f"batch {c['batch']} x {c['rollout_steps']} steps",
+            )
+        )
+    for b, e in thr["evaluate"].items():
+        rows.append(
+            (
+                f"evaluate batch {b}",
+                f"{_fmt(e['steps_per_s'])} steps/s",
+                f"{_fmt(e['evals_per_s'])} evals/s, {_fmt(e['ms_per_eval'])} ms/eval",
+            )
+        )
+    bd = thr["breakdown"]
+    rows.append(
+        (
+            "ratio_to_ceiling",
+            _fmt(report["ratio_to_ceiling"]),
+            f"non-rollout {100 * bd['non_rollout_fraction']:.1f} % of evaluate",
+        )
+    )
+    nv = report["naive"]
+    rows.append(
+        (
+            "naive Python mj_step loop",
+            f"{_fmt(nv['steps_per_s'])} steps/s",
+            f"head diff vs project {nv['head_pos_max_abs_diff_vs_project_m']:.1e} m",
+        )
+    )
+    rows.append(("speedup_vs_naive", f"{_fmt(report['speedup_vs_naive'])} x", ""))
+    for key, e in report.get("end_to_end", {}).items():
+        rows.append(
+            (
+                f"{e['solver']} ({key})",
+                f"{_fmt(e['wall_s'])} s, J={e['fun']:.4g}",
+                f"nfev {e['nfev']}, nit {e['nit']}, paper {_fmt(e['paper_s'])} s",
+            )
+        )
+    sc = report.get("scaling", {})
+    for e in sc.get("vs_duration", []):
+        rows.append(
+            (
+                f"scaling: {e['simulated_s']:g} s simulated",
+                f"{_fmt(e['ms_per_eval'])} ms/eval",
+                f"{_fmt(e['steps_per_s'])} steps/s, batch {e['batch']}",
+            )
+        )
+    for e in sc.get("vs_m", []):
+        rows.append(
+            (
+                f"scaling: m = {e['m']}",
+                f"{_fmt(e['ms_per_eval'])} ms/eval",
+                f"{_fmt(e['steps_per_s'])} steps/s, batch {e['batch']}",
+            )
+        )
+    rows[0] = ("measure", "value", "detail")
+    w0 = max(len(r[0]) for r in rows)
+    w1 = max(len(r[1]) for r in rows)
+    print()
+    for i, (a, b, cc) in enumerate(rows):
+        print(f"  {a:<{w0}}  {b:>{w1}}  {cc}")
+        if i == 0:
+            print(f"  {'-' * w0}  {'-' * w1}  {'-' * 30}")
+    print()
+    print("  targets:")
+    for key, t in report["targets"].items():
+        mark = {True: "MET", False: "not met", None: "n/a"}[t["met"]]
+        print(f"    {key:<18} {_fmt(t['value']):>10}  target {t['target']:<8} {mark}")
+    env = report["environment"]
+    print(
+        f"\n  {env['cpu_count']} CPUs, MuJoCo {env['mujoco_version']}, timestep "
+        f"{env['timestep_s']} s, load avg start {env['loadavg_start']} end {env['loadavg_end']}"
+        f"{'  [QUICK: smoke run, not the benchmark]' if report['quick'] else ''}"
+    )
+
+
+# ----------------------------------------------------------------------------------------------
+
+
+def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="short smoke run (< about 60 s)")
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=Path(os.environ.get("BENCH_OUT") or "results/bench"),
+        help="output folder for bench.json (default: $BENCH_OUT or results/bench)",
+    )
+    ap.add_argument("--repeats", type=int, default=None, help="repeats per short measurement")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the candidates and solvers")
+    ap.add_argument("--no-end-to-end", action="store_true", help="skip the SLSQP and GA runs")
+    ap.add_argument("--no-scaling", action="store_true", help="skip the scaling section")
+    return ap.parse_args(argv)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    plan = QUICK if args.quick else FULL
+    if args.repeats is not None:
+        if args.repeats < 1:
+            print("bench: --repeats must be >= 1", file=sys.stderr)
+            return 2
+        plan = dataclasses.replace(plan, repeats=args.repeats)
+    t_start = time.perf_counter()
+    load_start = load_avg()
+
+    def say(msg: str) -> None:
+        print(f"[{time.perf_counter() - t_start:6.1f} s] {msg}", flush=True)
+
+    say(f"building the default scene ({'quick' if plan.quick else 'full'} run)")
+    t0 = time.perf_counter()
+    scene = build_scene(SceneConfig())
+    scene_s = time.perf_counter() - t0
+    traj, demo_source = default_demonstration(scene)
+    sim = Simulator(scene)
+    t0 = time.perf_counter()
+    problem = StandUpProblem(scene, traj, StandUpConfig(m=6), sim=sim)
+    problem_s = time.perf_counter() - t0
+    say(f"demonstration: {demo_source}; {problem.n_steps} steps per rollout, {sim.nthread} threads")
+
+    report: dict[str, Any] = {"quick": plan.quick}
+    try:
+        say("throughput: ceiling and evaluate")
+        sections, flat = bench_throughput(problem, plan, args.seed)
+        report["throughput"] = sections
+        say("naive baseline")
+        report["naive"] = bench_naive(problem, plan, args.seed)
+        flat["naive_steps_per_s"] = report["naive"]["steps_per_s"]
+        flat["speedup_vs_naive"] = flat["eval_steps_per_s_batch64"] / flat["naive_steps_per_s"]
+        if not args.no_end_to_end:
+            say("end-to-end: SLSQP m=6, then GA")
+            e2e = bench_end_to_end(problem, plan, args.seed)
+            report["end_to_end"] = e2e
+            flat["slsqp_m6_wall_s"] = e2e["slsqp_m6"]["wall_s"]
+            flat["slsqp_m6_fun"] = e2e["slsqp_m6"]["fun"]
+            flat["slsqp_m6_nfev"] = e2e["slsqp_m6"]["nfev"]
+            flat["ga_3000_wall_s"] = e2e["ga"]["wall_s"]
+            flat["ga_3000_fun"] = e2e["ga"]["fun"]
+            flat["ga_3000_nfev"] = e2e["ga"]["nfev"]
+        else:
+            for k in ("slsqp_m6_wall_s", "slsqp_m6_fun", "ga_3000_wall_s", "ga_3000_fun"):
+                flat[k] = None
+        if not args.no_scaling:
+            say("scaling: duration and m")
+            report["scaling"] = bench_scaling(problem, plan, args.seed)
+    finally:
+        sim.close()
+
+    report.update(flat)
+    report["paper_fmincon_s"] = PAPER_FMINCON_S
+    report["paper_ga_s"] = PAPER_GA_S
+    report["targets"] = targets_of(flat, plan.quick)
+    report["cpu_count"] = os.cpu_count()
+    report["environment"] = {
+        "cpu_count": os.cpu_count(),
+        "sim_threads": sim.nthread,
+        "mujoco_version": mujoco.__version__,
+        "numpy_version": np.__version__,
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+        "date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+        "timestep_s": float(scene.model.opt.timestep),
+        "rollout_steps": problem.n_steps,
+        "simulated_s": problem.n_steps * float(scene.model.opt.timestep),
+        "demonstration": demo_source,
+        "nq": int(scene.model.nq),
+        "nv": int(scene.model.nv),
+        "nu": scene.nu,
+        "scene_build_s": scene_s,
+        "problem_build_s": problem_s,
+        "loadavg_start": load_start,
+        "loadavg_end": load_avg(),
+        "bench_wall_s": time.perf_counter() - t_start,
+    }
+    report["plan"] = dict(plan.__dict__)
+    print_table(report)
+    args.out.mkdir(parents=True, exist_ok=True)
+    path = args.out / "bench.json"
+    path.write_text(json.dumps(report, indent=2, default=float) + "\n")
+    say(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

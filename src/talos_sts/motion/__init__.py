@@ -1,0 +1,187 @@
+"""The human side: read a sit-to-stand recording and turn it into six sagittal joint angles.
+
+Typical use::
+
+    from talos_sts.motion import read_motion, process, demo_path
+
+    demo = process(read_motion(demo_path()))        # the bundled (synthetic) demonstration
+    demo.angles                                     # JointAngles of the first rise, radians
+    demo.angles.to_csv("angles.csv")                # seconds and degrees
+
+Readers: Motive CSV (:mod:`.motive_csv`), C3D (:mod:`.c3d`), OpenSim TRC (:mod:`.trc`), BVH
+(:mod:`.bvh`) return a :class:`Motion`; an angles CSV (:mod:`.angles_csv`) returns
+:class:`JointAngles`. :func:`read_motion` picks the reader from the extension and content.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Final
+
+from talos_sts.motion.angles import (
+    AngleConfig,
+    SagittalAngles,
+    SagittalPlane,
+    compute_angles,
+    joint_angles,
+)
+from talos_sts.motion.angles_csv import looks_like_angles_csv, read_angles_csv
+from talos_sts.motion.bvh import CMU_ASF_SCALE, read_bvh
+from talos_sts.motion.c3d import read_c3d, write_c3d
+from talos_sts.motion.landmarks import (
+    ANGLE_NEEDS,
+    LANDMARKS,
+    LandmarkMap,
+    LandmarkMatch,
+    default_landmark_map,
+    load_landmark_map,
+    match_landmarks,
+    normalize_name,
+)
+from talos_sts.motion.motive_csv import read_motive_csv, write_motive_csv
+from talos_sts.motion.processing import (
+    Cycle,
+    ProcessedDemo,
+    ProcessingConfig,
+    detect_cycles,
+    fill_gaps,
+    lowpass,
+    process,
+    resample,
+    scale_time,
+)
+from talos_sts.motion.synthetic import (
+    DemoSpec,
+    demo_angles,
+    demo_motion,
+    demo_path,
+    regenerate_demo,
+)
+from talos_sts.motion.trc import read_trc, write_trc
+from talos_sts.motion.types import ANGLE_NAMES, JointAngles, Motion, motion_file_error
+
+log = logging.getLogger(__name__)
+
+#: Valid values of ``read_motion(format=...)``.
+FORMATS: Final[tuple[str, ...]] = ("auto", "motive-csv", "c3d", "trc", "bvh", "angles-csv")
+_EXTENSIONS: Final[dict[str, str]] = {".c3d": "c3d", ".trc": "trc", ".bvh": "bvh"}
+
+
+def detect_format(path: Path | str) -> str:
+    """The format of a file from its extension and first bytes (one of :data:`FORMATS`).
+
+    Raises:
+        MotionFileError: the file does not exist or looks like none of the formats.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise motion_file_error(path, "no such file", "Check the path")
+    with path.open("rb") as handle:
+        head = handle.read(4096)
+    suffix = path.suffix.lower()
+    if suffix in _EXTENSIONS:
+        return _EXTENSIONS[suffix]
+    text = head.decode("utf-8", errors="replace").lstrip("\ufeff")
+    first = text.splitlines()[0].strip() if text.strip() else ""
+    if first.startswith("Format Version"):
+        return "motive-csv"
+    if first.startswith("PathFileType"):
+        return "trc"
+    if first == "HIERARCHY":
+        return "bvh"
+    if len(head) >= 512 and head[1] == 0x50:
+        return "c3d"
+    if looks_like_angles_csv(first):
+        return "angles-csv"
+    raise motion_file_error(
+        path,
+        f"cannot tell the format (extension {suffix or 'none'!r}, first line {first[:50]!r})",
+        "Pass format= one of " + ", ".join(FORMATS),
+    )
+
+
+def read_motion(
+    path: Path | str,
+    format: str = "auto",
+    *,
+    bvh_scale: float | str = 0.01,
+    radians: bool = False,
+) -> Motion | JointAngles:
+    """Read a recording (or an angles CSV) with the reader its format needs.
+
+    Args:
+        path: the file.
+        format: one of :data:`FORMATS`; ``"auto"`` looks at the extension and first line.
+        bvh_scale: metres per BVH unit, or ``"auto"`` (see :func:`read_bvh`).
+        radians: an angles CSV holds radians (default degrees).
+
+    Returns:
+        A :class:`Motion` for marker/skeleton formats, :class:`JointAngles` for
+        ``angles-csv``; both go into :func:`process`.
+
+    Raises:
+        MotionFileError: an unknown format (the message lists the valid ones), or whatever
+            the reader finds wrong with the file.
+    """
+    if format not in FORMATS:
+        raise motion_file_error(
+            path, f"unknown format {format!r}", "Valid formats: " + ", ".join(FORMATS)
+        )
+    chosen = detect_format(path) if format == "auto" else format
+    log.debug("%s: reading as %s", path, chosen)
+    if chosen == "motive-csv":
+        return read_motive_csv(path)
+    if chosen == "c3d":
+        return read_c3d(path)
+    if chosen == "trc":
+        return read_trc(path)
+    if chosen == "bvh":
+        return read_bvh(path, scale=bvh_scale)
+    return read_angles_csv(path, radians=radians)
+
+
+__all__ = [
+    "ANGLE_NAMES",
+    "ANGLE_NEEDS",
+    "CMU_ASF_SCALE",
+    "FORMATS",
+    "LANDMARKS",
+    "AngleConfig",
+    "Cycle",
+    "DemoSpec",
+    "JointAngles",
+    "LandmarkMap",
+    "LandmarkMatch",
+    "Motion",
+    "ProcessedDemo",
+    "ProcessingConfig",
+    "SagittalAngles",
+    "SagittalPlane",
+    "compute_angles",
+    "default_landmark_map",
+    "demo_angles",
+    "demo_motion",
+    "demo_path",
+    "detect_cycles",
+    "detect_format",
+    "fill_gaps",
+    "joint_angles",
+    "load_landmark_map",
+    "lowpass",
+    "match_landmarks",
+    "normalize_name",
+    "process",
+    "read_angles_csv",
+    "read_bvh",
+    "read_c3d",
+    "read_motion",
+    "read_motive_csv",
+    "read_trc",
+    "regenerate_demo",
+    "resample",
+    "scale_time",
+    "write_c3d",
+    "write_motive_csv",
+    "write_trc",
+]

@@ -1,0 +1,600 @@
+"""Sagittal-plane joint angles of a sit-to-stand from 3-D landmark trajectories.
+
+Frame. The sagittal plane is found from the data, never assumed to be a lab axis:
+
+* **up** is the lab axis (``±x``, ``±y`` or ``±z``) along which the head, trunk and pelvis
+  landmarks lie furthest above the feet, averaged over the recording (``up="auto"``); or the
+  axis or vector passed as ``up``. A file's own up axis (C3D Y_SCREEN, BVH Y-up) is only
+  checked against it.
+* **forward** is the mean of two horizontal estimates, each averaged over the recording:
+  the feet's heel->toe (or ankle->toe) direction, left and right averaged so that toe-out
+  cancels, and the normal of the pelvis's left->right line (ASIS, PSIS or hip joint centres;
+  the shoulders if the pelvis has none), ``forward = up x right``.
+
+Every segment vector is projected onto (forward, up) and its *tilt* taken as
+``atan2(v . forward, v . up)``: the angle from vertical, positive when the segment's upper end
+is ahead of its lower end.
+
+Angles (radians; 0 = upright standing with the arms hanging; per side):
+
+=========  ===================================================================================
+ankle      dorsiflexion +: shank tilt + foot pitch (toe up +). Foot = heel->toe when a heel
+           marker exists (Plug-in Gait places HEE at the height of TOE, so a flat foot reads
+           0); else ankle->toe, whose pitch is taken relative to its median over the
+           recording (the feet stay flat through a sit-to-stand).
+knee       flexion +: shank tilt - thigh tilt (thigh = hip joint centre - knee).
+hip        flexion +: pelvis tilt - thigh tilt. Pelvis tilt (anterior +) is the pitch of the
+           mid-PSIS -> mid-ASIS line below horizontal, minus ``pelvis_tilt_offset_deg``;
+           without ASIS/PSIS it is the tilt of pelvis centre -> lower spine (BVH ``Spine``,
+           Motive ``Ab``); without those it is the trunk tilt (then the hip angle includes the
+           lumbar flexion, and a note says so).
+trunk      forward lean from vertical +: tilt of pelvis centre -> top of the trunk (mean of C7
+           and CLAV, or either, or the neck, or mid-shoulders). Midline: the same on both sides.
+shoulder   flexion (arm raised forward) +: trunk tilt - upper-arm tilt (upper arm = shoulder -
+           elbow, so a hanging arm on an upright trunk reads 0 and an arm held horizontally
+           forward 90 degrees).
+elbow      flexion +: upper-arm tilt - forearm tilt (forearm = elbow - wrist).
+=========  ===================================================================================
+
+The hip joint centre is a joint-centre point if the file has one (Plug-in Gait LHJC, OpenCap
+RHJC_study, Motive thigh bone, BVH UpLeg), else the greater trochanter marker, else the
+regression of Harrington et al. 2007 (J Biomech 40:595) from ASIS and PSIS: in the pelvis
+frame (origin mid-ASIS, x anterior, y up, z right), ``x = -0.24 PD - 9.9 mm``,
+``y = -0.30 PW - 10.9 mm``, ``z = +-(0.33 PW + 7.3 mm)`` with PW the ASIS width and PD the
+mid-ASIS to mid-PSIS depth. The pelvis centre is the mean of the available hip joint centres
+(lateral offsets vanish in the projection), else a pelvis point (Motive ``Hip``, BVH
+``Hips``).
+
+Planar angles of a projected 3-D motion are exact for movement in the sagittal plane; for
+out-of-plane motion (arm abduction, foot rotation) they are the projection, which is what the
+six sagittal joints of TALOS can follow.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import warnings
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Final
+
+import numpy as np
+
+from talos_sts.errors import ConfigError
+from talos_sts.motion.landmarks import (
+    ANGLE_NEEDS,
+    PELVIS_ORIENTATION,
+    SIDES,
+    TRUNK_TOP,
+    LandmarkMap,
+    LandmarkMatch,
+    match_landmarks,
+)
+from talos_sts.motion.types import ANGLE_NAMES, JointAngles, Motion, motion_file_error
+
+log = logging.getLogger(__name__)
+
+_AXES: Final[dict[str, np.ndarray]] = {
+    "x": np.array([1.0, 0.0, 0.0]),
+    "y": np.array([0.0, 1.0, 0.0]),
+    "z": np.array([0.0, 0.0, 1.0]),
+}
+_FEET: Final[tuple[str, ...]] = tuple(
+    f"{side}_{part}" for side in SIDES for part in ("toe", "heel", "ankle")
+)
+_UPPER: Final[tuple[str, ...]] = (
+    "head",
+    "c7",
+    "clavicle",
+    "neck",
+    "sternum",
+    "pelvis",
+    "left_shoulder",
+    "right_shoulder",
+    "left_asis",
+    "right_asis",
+    "left_hip",
+    "right_hip",
+)
+_PAIRS_PELVIS: Final[tuple[tuple[str, str], ...]] = (
+    ("left_asis", "right_asis"),
+    ("left_psis", "right_psis"),
+    ("left_hip", "right_hip"),
+    ("left_trochanter", "right_trochanter"),
+)
+_DISAGREEMENT_DEG: Final[float] = 45.0
+
+
+def parse_axis(value: str | tuple[float, float, float] | np.ndarray) -> np.ndarray:
+    """``"+z"``, ``"-y"``, ``"x"`` or a 3-vector -> unit vector (3,).
+
+    Raises:
+        ConfigError: not an axis name or a finite non-zero 3-vector.
+    """
+    if isinstance(value, str):
+        text = value.strip().lower()
+        sign = -1.0 if text.startswith("-") else 1.0
+        key = text.lstrip("+-")
+        if key not in _AXES or len(text) - len(key) > 1:
+            raise ConfigError(f"axis {value!r} must be one of +x, -x, +y, -y, +z, -z or a 3-vector")
+        return sign * _AXES[key]
+    vector = np.asarray(value, dtype=float)
+    if vector.shape != (3,) or not np.all(np.isfinite(vector)) or np.linalg.norm(vector) == 0.0:
+        raise ConfigError(f"axis {value!r} must be a finite non-zero 3-vector")
+    unit: np.ndarray = vector / np.linalg.norm(vector)
+    return unit
+
+
+@dataclass(frozen=True)
+class AngleConfig:
+    """How to extract the angles.
+
+    Attributes:
+        up: ``"auto"`` (detect from the data), an axis (``"+z"``, ``"+y"``...) or a 3-vector.
+        forward: None (detect from feet and pelvis) or a 3-vector, made horizontal.
+        landmarks: the landmark table; None = :func:`default_landmark_map`.
+        subject: the subject prefix to use in files with several subjects.
+        pelvis_tilt_offset_deg: the ASIS-PSIS line's anterior tilt in upright standing,
+            subtracted from the pelvis tilt [deg]. 0 (default) is the Plug-in Gait
+            convention: the line is the pelvis's horizontal; pass about 10-15 for real
+            subjects when upright standing must read hip 0.
+    """
+
+    up: str | tuple[float, float, float] = "auto"
+    forward: tuple[float, float, float] | None = None
+    landmarks: LandmarkMap | None = None
+    subject: str | None = None
+    pelvis_tilt_offset_deg: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.up, str) and self.up == "auto"):
+            parse_axis(self.up)
+        if self.forward is not None:
+            parse_axis(self.forward)
+        if not math.isfinite(self.pelvis_tilt_offset_deg) or abs(self.pelvis_tilt_offset_deg) > 45:
+            raise ConfigError(
+                f"pelvis_tilt_offset_deg must be within -45..45 degrees, got "
+                f"{self.pelvis_tilt_offset_deg!r}"
+            )
+        if self.landmarks is not None and not isinstance(self.landmarks, LandmarkMap):
+            raise ConfigError("landmarks must be a LandmarkMap (see load_landmark_map)")
+
+
+@dataclass(frozen=True)
+class SagittalPlane:
+    """The sagittal plane of a recording.
+
+    Attributes:
+        up: unit vertical (3,), lab coordinates.
+        forward: unit horizontal walking/facing direction (3,), orthogonal to ``up``.
+        up_source: how ``up`` was found, in words.
+        forward_source: how ``forward`` was found, in words.
+    """
+
+    up: np.ndarray
+    forward: np.ndarray
+    up_source: str = ""
+    forward_source: str = ""
+
+    @property
+    def right(self) -> np.ndarray:
+        """Unit lateral direction to the subject's right (3,): forward x up."""
+        right: np.ndarray = np.cross(self.forward, self.up)
+        return right
+
+    def coordinates(self, vectors: np.ndarray) -> np.ndarray:
+        """(forward, up) components of vectors (T, 3) -> (T, 2)."""
+        return np.stack([vectors @ self.forward, vectors @ self.up], axis=-1)
+
+    def tilt(self, vectors: np.ndarray) -> np.ndarray:
+        """Angle from vertical [rad] of vectors (T, 3) -> (T,), positive when leaning forward."""
+        tilt: np.ndarray = np.arctan2(vectors @ self.forward, vectors @ self.up)
+        return tilt
+
+
+@dataclass(frozen=True)
+class SagittalAngles:
+    """Per-side sagittal angles of one recording, with what they were computed from.
+
+    Attributes:
+        time: time stamps [s], shape (T,).
+        left, right: angle name -> values [rad] (T,), or None where that side lacks the
+            landmarks.
+        plane: the sagittal plane used.
+        match: the landmark match (which points stood for which landmarks).
+        pelvis: pelvis centre [m], shape (T, 3).
+        trunk_top: top of the trunk [m], shape (T, 3).
+        notes: choices worth knowing (fallbacks), in words.
+    """
+
+    time: np.ndarray
+    left: Mapping[str, np.ndarray | None]
+    right: Mapping[str, np.ndarray | None]
+    plane: SagittalPlane
+    match: LandmarkMatch
+    pelvis: np.ndarray
+    trunk_top: np.ndarray
+    notes: tuple[str, ...] = field(default_factory=tuple)
+
+    def side(self, side: str) -> Mapping[str, np.ndarray | None]:
+        """The angles of ``"left"`` or ``"right"``."""
+        if side not in SIDES:
+            raise ConfigError(f"side must be 'left' or 'right', got {side!r}")
+        return self.left if side == "left" else self.right
+
+    def combined(self, side: str = "mean") -> JointAngles:
+        """One set of angles: ``"mean"`` of the sides that have each angle, or one side.
+
+        Where one side has a gap (NaN) in a frame, the mean uses the other side.
+        """
+        if side not in ("mean", *SIDES):
+            raise ConfigError(f"side must be 'mean', 'left' or 'right', got {side!r}")
+        sides = SIDES if side == "mean" else (side,)
+        columns = []
+        for angle in ANGLE_NAMES:
+            values = [v for s in sides if (v := self.side(s)[angle]) is not None]
+            if not values:
+                raise self.match.missing_error(angle, sides)
+            stacked = np.stack(values)
+            counts = np.sum(np.isfinite(stacked), axis=0)
+            total = np.nansum(stacked, axis=0)
+            columns.append(np.where(counts > 0, total / np.maximum(counts, 1), np.nan))
+        return JointAngles.from_array(self.time, np.column_stack(columns))
+
+
+@contextmanager
+def _quiet_nanmean() -> Iterator[None]:
+    """Silence numpy's 'Mean of empty slice' for frames where every landmark is a gap."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", category=RuntimeWarning)
+        yield
+
+
+def _unwrap(angle: np.ndarray) -> np.ndarray:
+    """Wrap to (-pi, pi], then unwrap over time across the finite samples (NaN kept)."""
+    wrapped = (angle + np.pi) % (2.0 * np.pi) - np.pi
+    finite = np.isfinite(wrapped)
+    if np.count_nonzero(finite) > 1:
+        wrapped[finite] = np.unwrap(wrapped[finite])
+    return wrapped
+
+
+def _unit_rows(vectors: np.ndarray) -> np.ndarray:
+    norms = np.linalg.norm(vectors, axis=-1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(norms > 1e-9, vectors / norms, np.nan)
+
+
+def _mean_direction(vectors: np.ndarray) -> np.ndarray | None:
+    """Mean of per-frame unit vectors (T, 3) -> unit (3,), or None if nothing is finite."""
+    units = _unit_rows(vectors)
+    finite = np.all(np.isfinite(units), axis=1)
+    if not np.any(finite):
+        return None
+    mean = np.mean(units[finite], axis=0)
+    norm = float(np.linalg.norm(mean))
+    return mean / norm if norm > 1e-6 else None
+
+
+def detect_up(motion: Motion, match: LandmarkMatch) -> tuple[np.ndarray, str]:
+    """The lab axis along which the upper body is highest above the feet -> (unit (3,), words).
+
+    Raises:
+        MotionFileError: no foot landmark or no upper-body landmark to compare.
+    """
+    feet = [match.position(motion, lm) for lm in _FEET if lm in match.found]
+    upper = [match.position(motion, lm) for lm in _UPPER if lm in match.found]
+    if not feet or not upper:
+        raise motion_file_error(
+            motion.source,
+            "cannot find the vertical: it needs a foot landmark (toe, heel or ankle) and a "
+            "head, trunk or pelvis landmark",
+            "Pass up='+z' (or the lab's up axis) in the angle configuration, or add the "
+            "landmarks' names to a landmark map",
+        )
+    with _quiet_nanmean():
+        feet_mean = np.nanmean(np.stack(feet), axis=0)
+        upper_mean = np.nanmean(np.stack(upper), axis=0)
+        offset = np.nanmean(upper_mean - feet_mean, axis=0)
+    if not np.all(np.isfinite(offset)):
+        raise motion_file_error(
+            motion.source,
+            "cannot find the vertical: feet and upper-body landmarks are never seen together",
+            "Pass up='+z' (or the lab's up axis)",
+        )
+    axis = int(np.argmax(np.abs(offset)))
+    up = np.zeros(3)
+    up[axis] = math.copysign(1.0, offset[axis])
+    ranked = np.sort(np.abs(offset))
+    if ranked[-1] < 1.5 * ranked[-2]:
+        log.warning(
+            "%s: the vertical is not clear (upper body minus feet = %s m); pass up= to be sure",
+            motion.source,
+            np.array2string(offset, precision=3),
+        )
+    name = ("+" if up[axis] > 0 else "-") + "xyz"[axis]
+    return up, f"detected: {name} (upper body {abs(offset[axis]):.2f} m above the feet)"
+
+
+def detect_forward(motion: Motion, match: LandmarkMatch, up: np.ndarray) -> tuple[np.ndarray, str]:
+    """Facing direction (unit (3,), horizontal) from the feet and the pelvis -> (vector, words).
+
+    Raises:
+        MotionFileError: no foot direction and no left/right pair to take it from.
+    """
+
+    def horizontal(vectors: np.ndarray) -> np.ndarray:
+        flat: np.ndarray = vectors - np.outer(vectors @ up, up)
+        return flat
+
+    foot_directions = []
+    for side in SIDES:
+        toe = f"{side}_toe"
+        back = f"{side}_heel" if match.has(f"{side}_heel") else f"{side}_ankle"
+        if match.has(toe, back):
+            direction = _mean_direction(
+                horizontal(match.position(motion, toe) - match.position(motion, back))
+            )
+            if direction is not None:
+                foot_directions.append(direction)
+    feet = _mean_direction(np.array(foot_directions)) if foot_directions else None
+
+    pair_directions = []
+    pairs = [pair for pair in _PAIRS_PELVIS if match.has(*pair)]
+    if not pairs and match.has("left_shoulder", "right_shoulder"):
+        pairs = [("left_shoulder", "right_shoulder")]
+    for left, right in pairs:
+        lateral = horizontal(match.position(motion, right) - match.position(motion, left))
+        direction = _mean_direction(np.cross(up, lateral))
+        if direction is not None:
+            pair_directions.append(direction)
+    pelvis = _mean_direction(np.array(pair_directions)) if pair_directions else None
+
+    if feet is None and pelvis is None:
+        raise motion_file_error(
+            motion.source,
+            "cannot find the forward direction: it needs a foot (toe with heel or ankle) or "
+            "a left/right pair (ASIS, PSIS, hip joint centres or shoulders)",
+            "Pass forward=(x, y, z) in the angle configuration, or add the landmarks' names "
+            "to a landmark map",
+        )
+    if feet is not None and pelvis is not None:
+        disagreement = math.degrees(math.acos(float(np.clip(feet @ pelvis, -1.0, 1.0))))
+        if disagreement > _DISAGREEMENT_DEG:
+            log.warning(
+                "%s: feet and pelvis point %.0f degrees apart; check the left/right labels",
+                motion.source,
+                disagreement,
+            )
+        forward = _mean_direction(np.array([feet, pelvis]))
+        words = f"feet and pelvis ({disagreement:.1f} degrees apart)"
+    else:
+        forward = feet if feet is not None else pelvis
+        words = "feet" if feet is not None else "pelvis left-right line"
+    if forward is None:
+        raise motion_file_error(
+            motion.source, "feet and pelvis point opposite ways", "Check the left/right labels"
+        )
+    return forward, words
+
+
+def sagittal_plane(motion: Motion, match: LandmarkMatch, config: AngleConfig) -> SagittalPlane:
+    """The recording's sagittal plane from ``config`` (given axes) or from the data."""
+    if isinstance(config.up, str) and config.up == "auto":
+        up, up_words = detect_up(motion, match)
+        if motion.up_axis is not None:
+            declared = parse_axis(motion.up_axis)
+            if float(declared @ up) < 0.99:
+                log.warning(
+                    "%s: the file declares %s up but the data say %s; using the data",
+                    motion.source,
+                    motion.up_axis,
+                    up_words,
+                )
+    else:
+        up, up_words = parse_axis(config.up), f"given: {config.up}"
+    if config.forward is not None:
+        given = parse_axis(config.forward)
+        flat = given - (given @ up) * up
+        if np.linalg.norm(flat) < 1e-6:
+            raise ConfigError(f"forward {config.forward!r} is vertical; give a horizontal vector")
+        forward, forward_words = flat / np.linalg.norm(flat), f"given: {config.forward}"
+    else:
+        forward, forward_words = detect_forward(motion, match, up)
+    return SagittalPlane(up=up, forward=forward, up_source=up_words, forward_source=forward_words)
+
+
+def _harrington_hjc(motion: Motion, match: LandmarkMatch, side: str) -> np.ndarray:
+    """Hip joint centre (T, 3) [m] from ASIS and PSIS (Harrington et al. 2007)."""
+    lasi = match.position(motion, "left_asis")
+    rasi = match.position(motion, "right_asis")
+    mid_psis = 0.5 * (match.position(motion, "left_psis") + match.position(motion, "right_psis"))
+    origin = 0.5 * (lasi + rasi)
+    z = _unit_rows(rasi - lasi)
+    depth = origin - mid_psis
+    x = _unit_rows(depth - np.sum(depth * z, axis=1, keepdims=True) * z)
+    y = np.cross(z, x)
+    width = np.linalg.norm(rasi - lasi, axis=1, keepdims=True)
+    pd = np.linalg.norm(depth, axis=1, keepdims=True)
+    lateral = (0.33 * width + 0.0073) * (1.0 if side == "right" else -1.0)
+    hjc: np.ndarray = (
+        origin + x * (-0.24 * pd - 0.0099) + y * (-0.30 * width - 0.0109) + z * lateral
+    )
+    return hjc
+
+
+def hip_joint_centre(
+    motion: Motion, match: LandmarkMatch, side: str
+) -> tuple[np.ndarray, str] | None:
+    """The hip joint centre of one side (T, 3) [m] and how it was found, or None."""
+    if match.has(f"{side}_hip"):
+        return match.position(motion, f"{side}_hip"), "joint centre point"
+    if match.has(f"{side}_trochanter"):
+        return match.position(motion, f"{side}_trochanter"), "greater trochanter marker"
+    if match.has("left_asis", "right_asis", "left_psis", "right_psis"):
+        return _harrington_hjc(motion, match, side), "Harrington 2007 regression (ASIS, PSIS)"
+    return None
+
+
+def compute_angles(
+    motion: Motion, config: AngleConfig | None = None, *, match: LandmarkMatch | None = None
+) -> SagittalAngles:
+    """Per-side sagittal angles [rad] of ``motion`` (see the module docstring for conventions).
+
+    Args:
+        motion: the recording (positions in metres); gaps give NaN angles in those frames.
+        config: how to find the frame and the landmarks.
+        match: a landmark match already made (else made here with ``config.landmarks``).
+
+    Raises:
+        MotionFileError: the frame cannot be found, or an angle has the landmarks on neither
+            side (the message lists what is needed, the names tried and the names the file has).
+    """
+    config = config or AngleConfig()
+    if match is None:
+        match = match_landmarks(motion, config.landmarks, subject=config.subject)
+    plane = sagittal_plane(motion, match, config)
+    notes: list[str] = [f"up {plane.up_source}", f"forward from {plane.forward_source}"]
+    n = motion.n_frames
+
+    hips = {side: hip_joint_centre(motion, match, side) for side in SIDES}
+    for side, found in hips.items():
+        if found is not None:
+            notes.append(f"{side} hip joint centre: {found[1]}")
+    available_hips = [found[0] for found in hips.values() if found is not None]
+    if available_hips:
+        pelvis = np.mean(np.stack(available_hips), axis=0)
+    elif match.has("pelvis"):
+        pelvis = match.position(motion, "pelvis")
+    else:
+        pelvis = np.full((n, 3), np.nan)
+    trunk_source = match.first(TRUNK_TOP.alternatives)
+    if trunk_source is not None:
+        trunk_top = np.mean(np.stack([match.position(motion, lm) for lm in trunk_source]), axis=0)
+        notes.append(f"trunk top: mean of {', '.join(trunk_source)}")
+    else:
+        trunk_top = np.full((n, 3), np.nan)
+    has_trunk = trunk_source is not None and (bool(available_hips) or match.has("pelvis"))
+    trunk = _unwrap(plane.tilt(trunk_top - pelvis)) if has_trunk else None
+
+    offset = math.radians(config.pelvis_tilt_offset_deg)
+    results: dict[str, dict[str, np.ndarray | None]] = {}
+    for side in SIDES:
+        angles: dict[str, np.ndarray | None] = dict.fromkeys(ANGLE_NAMES)
+        has = match.has
+        knee = match.position(motion, f"{side}_knee") if has(f"{side}_knee") else None
+        ankle = match.position(motion, f"{side}_ankle") if has(f"{side}_ankle") else None
+        hip_entry = hips[side]
+        hip = hip_entry[0] if hip_entry is not None else None
+        shank = plane.tilt(knee - ankle) if knee is not None and ankle is not None else None
+        thigh = plane.tilt(hip - knee) if hip is not None and knee is not None else None
+
+        if shank is not None and ankle is not None and has(f"{side}_toe"):
+            toe = match.position(motion, f"{side}_toe")
+            if has(f"{side}_heel"):
+                foot = toe - match.position(motion, f"{side}_heel")
+                pitch = np.arctan2(foot @ plane.up, foot @ plane.forward)
+            else:
+                foot = toe - ankle
+                raw = np.arctan2(foot @ plane.up, foot @ plane.forward)
+                pitch = raw - np.nanmedian(raw) if np.any(np.isfinite(raw)) else raw
+                notes.append(f"{side} ankle: foot pitch relative to its median (no heel)")
+            angles["ankle"] = _unwrap(shank + pitch)
+        if shank is not None and thigh is not None:
+            angles["knee"] = _unwrap(shank - thigh)
+        if thigh is not None:
+            pelvis_tilt, words = _pelvis_tilt(motion, match, plane, side, pelvis, trunk)
+            if pelvis_tilt is not None:
+                angles["hip"] = _unwrap(pelvis_tilt - offset - thigh)
+                notes.append(f"{side} pelvis orientation: {words}")
+        angles["trunk"] = trunk
+        shoulder = match.position(motion, f"{side}_shoulder") if has(f"{side}_shoulder") else None
+        elbow = match.position(motion, f"{side}_elbow") if has(f"{side}_elbow") else None
+        wrist = match.position(motion, f"{side}_wrist") if has(f"{side}_wrist") else None
+        upper_arm = (
+            plane.tilt(shoulder - elbow) if shoulder is not None and elbow is not None else None
+        )
+        if upper_arm is not None and trunk is not None:
+            angles["shoulder"] = _unwrap(trunk - upper_arm)
+        if upper_arm is not None and elbow is not None and wrist is not None:
+            angles["elbow"] = _unwrap(upper_arm - plane.tilt(elbow - wrist))
+        results[side] = angles
+
+    for angle in ANGLE_NAMES:
+        if all(results[side][angle] is None for side in SIDES):
+            raise match.missing_error(angle)
+    for note in notes:
+        log.debug("%s: %s", motion.source, note)
+    return SagittalAngles(
+        time=motion.time,
+        left=MappingProxyType(results["left"]),
+        right=MappingProxyType(results["right"]),
+        plane=plane,
+        match=match,
+        pelvis=pelvis,
+        trunk_top=trunk_top,
+        notes=tuple(notes),
+    )
+
+
+def _pelvis_tilt(
+    motion: Motion,
+    match: LandmarkMatch,
+    plane: SagittalPlane,
+    side: str,
+    pelvis: np.ndarray,
+    trunk: np.ndarray | None,
+) -> tuple[np.ndarray | None, str]:
+    """Pelvis anterior tilt [rad] (T,) of one side's hip angle, and its source in words."""
+    alternative = match.first(PELVIS_ORIENTATION.for_side(side))
+    if alternative is not None and alternative[0] != "lower_spine":
+        if len(alternative) == 4:
+            asis = 0.5 * (
+                match.position(motion, "left_asis") + match.position(motion, "right_asis")
+            )
+            psis = 0.5 * (
+                match.position(motion, "left_psis") + match.position(motion, "right_psis")
+            )
+        else:
+            asis = match.position(motion, f"{side}_asis")
+            psis = match.position(motion, f"{side}_psis")
+        anterior = asis - psis
+        tilt = np.arctan2(-(anterior @ plane.up), anterior @ plane.forward)
+        return tilt, "mid-PSIS -> mid-ASIS line" if len(alternative) == 4 else "PSIS -> ASIS line"
+    if alternative is not None:
+        spine = match.position(motion, "lower_spine") - pelvis
+        with _quiet_nanmean():
+            length = float(np.nanmedian(np.linalg.norm(spine, axis=1)))
+        if math.isfinite(length) and length > 0.02:  # a spine joint on the hip joint tells nothing
+            return plane.tilt(spine), "pelvis centre -> lower spine"
+    if trunk is not None:
+        return trunk, "trunk line (no pelvis markers: the hip angle includes lumbar flexion)"
+    return None, "none"
+
+
+def joint_angles(
+    motion: Motion, config: AngleConfig | None = None, *, side: str = "mean"
+) -> JointAngles:
+    """The six sagittal angles [rad] of ``motion``, left and right averaged (or one ``side``).
+
+    No filtering or gap filling: see :func:`talos_sts.motion.processing.process` for that.
+    """
+    return compute_angles(motion, config).combined(side)
+
+
+__all__ = [
+    "ANGLE_NEEDS",
+    "AngleConfig",
+    "SagittalAngles",
+    "SagittalPlane",
+    "compute_angles",
+    "detect_forward",
+    "detect_up",
+    "hip_joint_centre",
+    "joint_angles",
+    "parse_axis",
+    "sagittal_plane",
+]

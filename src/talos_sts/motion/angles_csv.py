@@ -1,0 +1,132 @@
+"""Read joint angles that were computed elsewhere from a plain CSV table.
+
+The file has a header row naming the columns ``time, ankle, knee, hip, trunk, shoulder,
+elbow`` (any order, any case; a unit note after the name is allowed: ``knee [deg]``,
+``knee (deg)``; other columns are ignored) and one row per sample: time in seconds, angles in
+degrees (``radians=True`` for radians), with the sign conventions of
+:mod:`talos_sts.motion.angles`. Commas, semicolons or tabs separate the cells. Empty cells are
+gaps (NaN), which :func:`talos_sts.motion.processing.process` fills like marker gaps.
+:meth:`JointAngles.to_csv` writes this format.
+"""
+
+from __future__ import annotations
+
+import csv
+import logging
+import re
+from pathlib import Path
+
+import numpy as np
+
+from talos_sts.motion.types import ANGLE_NAMES, JointAngles, motion_file_error
+
+log = logging.getLogger(__name__)
+
+_COLUMNS = ("time", *ANGLE_NAMES)
+
+
+def _column_key(header: str) -> str:
+    """``" Knee [deg]"`` -> ``"knee"``: the name before any unit note, lower case."""
+    return re.split(r"[\s\[(]", header.strip().lower(), maxsplit=1)[0]
+
+
+def _delimiter(line: str) -> str:
+    return max((",", ";", "\t"), key=line.count)
+
+
+def looks_like_angles_csv(first_line: str) -> bool:
+    """True when a header line names the time column and the six angle columns."""
+    cells = first_line.split(_delimiter(first_line))
+    return set(_COLUMNS) <= {_column_key(cell) for cell in cells}
+
+
+def read_angles_csv(path: Path | str, *, radians: bool = False) -> JointAngles:
+    """Read a CSV of sagittal joint angles into :class:`JointAngles` (radians).
+
+    Args:
+        path: the ``.csv`` file.
+        radians: the angle columns are radians (default: degrees).
+
+    Raises:
+        MotionFileError: a needed column is missing, no rows, a truncated last row, a cell
+            that is not a number, an angle column without any value, or time that does not
+            increase.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise motion_file_error(path, "no such file", "Check the path")
+    text = path.read_text(encoding="utf-8-sig", errors="replace")
+    lines = [line for line in text.splitlines() if line.strip()]
+    if not lines:
+        raise motion_file_error(
+            path, "the file is empty", "Write a header row 'time,ankle,knee,...' and data"
+        )
+    delimiter = _delimiter(lines[0])
+    rows = list(csv.reader(lines, delimiter=delimiter))
+    header = [_column_key(cell) for cell in rows[0]]
+    index = {name: header.index(name) for name in _COLUMNS if name in header}
+    missing = [name for name in _COLUMNS if name not in index]
+    if missing:
+        raise motion_file_error(
+            path,
+            f"the header lacks column(s) {', '.join(missing)}; it has "
+            f"{', '.join(cell.strip() for cell in rows[0]) or 'nothing'}",
+            "The first row must name the columns " + ", ".join(_COLUMNS) + " (time in s, "
+            "angles in degrees, or pass radians=True)",
+        )
+    extra = [cell for cell in header if cell not in _COLUMNS]
+    if extra:
+        log.debug("%s: ignoring columns %s", path, ", ".join(extra))
+    data_rows = rows[1:]
+    if not data_rows:
+        raise motion_file_error(
+            path, "the header is there but no rows of angles follow", "Add one row per sample"
+        )
+    width = max(index.values()) + 1
+    if len(data_rows[-1]) < width and not text.endswith("\n"):
+        raise motion_file_error(
+            path,
+            f"the file is truncated: the last row has {len(data_rows[-1])} of {len(header)} cells",
+            "Write or copy the file again",
+        )
+    table = np.full((len(data_rows), len(_COLUMNS)), np.nan)
+    for r, row in enumerate(data_rows):
+        for c, name in enumerate(_COLUMNS):
+            cell = row[index[name]].strip() if index[name] < len(row) else ""
+            if not cell:
+                continue
+            try:
+                table[r, c] = float(cell)
+            except ValueError:
+                raise motion_file_error(
+                    path,
+                    f"row {r + 2}, column {name!r}: {cell!r} is not a number",
+                    "Fix that cell or leave it empty for a gap",
+                ) from None
+    time = table[:, 0]
+    if not np.all(np.isfinite(time)):
+        bad = int(np.argmax(~np.isfinite(time)))
+        raise motion_file_error(path, f"row {bad + 2} has no time", "Every row needs a time")
+    if time.size > 1 and np.any(np.diff(time) <= 0.0):
+        bad = int(np.argmax(np.diff(time) <= 0.0))
+        raise motion_file_error(
+            path,
+            f"time does not increase at row {bad + 3} ({time[bad]} s then {time[bad + 1]} s)",
+            "Sort the rows by time and remove duplicates",
+        )
+    for c, name in enumerate(ANGLE_NAMES, start=1):
+        column = table[:, c]
+        if not np.any(np.isfinite(column)):
+            raise motion_file_error(
+                path,
+                f"column {name!r} has no value (NaN or empty in every row)",
+                f"Fill the {name} column; every angle is needed",
+            )
+        gaps = int(np.sum(~np.isfinite(column)))
+        if gaps:
+            log.warning("%s: column %r has %d empty cells (gaps)", path, name, gaps)
+    angles = table[:, 1:] if radians else np.radians(table[:, 1:])
+    if time.size > 1:
+        rate = 1.0 / float(np.median(np.diff(time)))
+        log.info("%s: %d samples at about %.3f Hz", path, time.size, rate)
+    return JointAngles.from_array(time, angles)

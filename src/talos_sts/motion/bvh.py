@@ -1,0 +1,353 @@
+"""Read BVH (Biovision hierarchy) files: joint world positions by forward kinematics.
+
+A BVH file has a ``HIERARCHY`` (``ROOT``/``JOINT``/``End Site`` blocks with ``OFFSET`` and
+``CHANNELS``) and a ``MOTION`` section (``Frames: N``, ``Frame Time: dt`` and one line of
+channel values per frame). Each joint's transform in its parent's frame is a translation
+(``OFFSET`` plus any position channels) followed by its rotation channels **in the order the
+file lists them**: ``CHANNELS 3 Zrotation Xrotation Yrotation`` means
+``R = Rz(z) @ Rx(x) @ Ry(y)`` acting on column vectors, which is how every BVH writer
+(Biovision, MotionBuilder, Motive, the CMU conversions) means it. The world position of
+each joint is then the product of the chain; ``End Site`` blocks become points named
+``<parent>_End``. Every point is of kind ``"joint"``.
+
+Units: BVH has none. The default ``scale=0.01`` reads the numbers as centimetres, which is
+what Motive, MotionBuilder, Mixamo and most recent data sets write. The widely used CMU
+conversions (cgspeed) keep the ASF unit of the CMU database, ``inch / 0.45``; pass
+``scale=CMU_ASF_SCALE`` (0.05644 m per unit) for those, or ``scale="auto"`` to pick the unit
+(m, cm, mm, inch or CMU ASF) that makes the rest-pose figure 1.0-2.3 m tall. The scale used
+is recorded in :attr:`Motion.units` and ``metadata["scale_m_per_unit"]``, and a figure
+outside that height range is logged as a warning. BVH is Y up by convention
+(:attr:`Motion.up_axis` = ``"+y"``); the angle extraction still checks this on the data.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Final
+
+import numpy as np
+
+from talos_sts.motion.types import Motion, motion_file_error
+
+log = logging.getLogger(__name__)
+
+#: Metres per unit of the CMU motion-capture database's BVH conversions (ASF length 0.45:
+#: one unit is 1/0.45 inch).
+CMU_ASF_SCALE: Final[float] = 0.0254 / 0.45
+#: Candidates of ``scale="auto"``: name -> metres per unit.
+SCALE_CANDIDATES: Final[dict[str, float]] = {
+    "m": 1.0,
+    "cm": 0.01,
+    "mm": 0.001,
+    "inch": 0.0254,
+    "cmu-asf": CMU_ASF_SCALE,
+}
+_PLAUSIBLE_HEIGHT_M: Final[tuple[float, float]] = (1.0, 2.3)
+_CHANNELS: Final[tuple[str, ...]] = (
+    "Xposition",
+    "Yposition",
+    "Zposition",
+    "Xrotation",
+    "Yrotation",
+    "Zrotation",
+)
+_FIX: Final[str] = "Export the BVH again, or copy the file again"
+
+
+@dataclass(frozen=True)
+class _Joint:
+    name: str
+    parent: int  # -1 for a root
+    offset: np.ndarray  # (3,) file units
+    channels: tuple[str, ...]
+    first_channel: int  # index of its first value in a frame line
+
+
+def _rotation(axis: str, angle: np.ndarray) -> np.ndarray:
+    """Rotation matrices (T, 3, 3) about ``axis`` ("X", "Y", "Z") by ``angle`` [rad], (T,)."""
+    c, s = np.cos(angle), np.sin(angle)
+    one, zero = np.ones_like(angle), np.zeros_like(angle)
+    if axis == "X":
+        rows = [[one, zero, zero], [zero, c, -s], [zero, s, c]]
+    elif axis == "Y":
+        rows = [[c, zero, s], [zero, one, zero], [-s, zero, c]]
+    else:
+        rows = [[c, -s, zero], [s, c, zero], [zero, zero, one]]
+    return np.moveaxis(np.array(rows), (0, 1), (-2, -1))
+
+
+class _Tokens:
+    """Whitespace tokens of the hierarchy with their line numbers, for error messages."""
+
+    def __init__(self, lines: list[str], path: Path) -> None:
+        self.items: list[tuple[str, int]] = []
+        for number, line in enumerate(lines, start=1):
+            self.items += [(token, number) for token in line.split()]
+        self.position = 0
+        self.path = path
+
+    def next(self, what: str) -> tuple[str, int]:
+        if self.position >= len(self.items):
+            raise motion_file_error(
+                self.path, f"the hierarchy ends early while reading {what}", _FIX
+            )
+        item = self.items[self.position]
+        self.position += 1
+        return item
+
+    def number(self, what: str) -> float:
+        token, line = self.next(what)
+        try:
+            return float(token)
+        except ValueError:
+            raise motion_file_error(
+                self.path, f"line {line}: {what} should be a number, found {token!r}", _FIX
+            ) from None
+
+    def expect(self, word: str) -> None:
+        token, line = self.next(repr(word))
+        if token != word:
+            raise motion_file_error(
+                self.path, f"line {line}: expected {word!r}, found {token!r}", _FIX
+            )
+
+
+def _parse_hierarchy(lines: list[str], path: Path) -> list[_Joint]:
+    tokens = _Tokens(lines, path)
+    joints: list[_Joint] = []
+    n_channels = 0
+
+    def block(name: str, parent: int, end_site: bool) -> None:
+        nonlocal n_channels
+        tokens.expect("{")
+        tokens.expect("OFFSET")
+        offset = np.array([tokens.number(f"OFFSET of {name}") for _ in range(3)])
+        channels: tuple[str, ...] = ()
+        if not end_site:
+            token, line = tokens.next(f"CHANNELS of {name}")
+            if token != "CHANNELS":
+                raise motion_file_error(
+                    path, f"line {line}: joint {name!r} needs CHANNELS, found {token!r}", _FIX
+                )
+            count = int(tokens.number(f"channel count of {name}"))
+            names: list[str] = []
+            for _ in range(count):
+                channel, line = tokens.next(f"channels of {name}")
+                if channel not in _CHANNELS:
+                    raise motion_file_error(
+                        path,
+                        f"line {line}: unknown channel {channel!r} of joint {name!r}",
+                        "Channels are Xposition, Yposition, Zposition, Xrotation, Yrotation, "
+                        "Zrotation",
+                    )
+                names.append(channel)
+            channels = tuple(names)
+        index = len(joints)
+        joints.append(_Joint(name, parent, offset, channels, n_channels))
+        n_channels += len(channels)
+        while True:
+            token, line = tokens.next(f"the end of joint {name!r}")
+            if token == "}":
+                return
+            if token == "JOINT":
+                child, _ = tokens.next("a joint name")
+                block(child, index, end_site=False)
+            elif token == "End":
+                tokens.expect("Site")
+                block(f"{name}_End", index, end_site=True)
+            else:
+                raise motion_file_error(
+                    path, f"line {line}: unexpected {token!r} in joint {name!r}", _FIX
+                )
+
+    while tokens.position < len(tokens.items):
+        token, line = tokens.next("ROOT")
+        if token != "ROOT":
+            raise motion_file_error(path, f"line {line}: expected ROOT, found {token!r}", _FIX)
+        name, _ = tokens.next("the root name")
+        block(name, -1, end_site=False)
+    if not joints:
+        raise motion_file_error(path, "the HIERARCHY section has no ROOT", _FIX)
+    return joints
+
+
+def _forward_kinematics(joints: list[_Joint], values: np.ndarray) -> dict[str, np.ndarray]:
+    """World positions (T, 3) in file units of every joint, from channel values (T, C) [deg]."""
+    n_frames = values.shape[0]
+    rotations: list[np.ndarray] = []
+    positions: dict[str, np.ndarray] = {}
+    world_positions: list[np.ndarray] = []
+    for joint in joints:
+        local_r = np.broadcast_to(np.eye(3), (n_frames, 3, 3)).copy()
+        translation = np.broadcast_to(joint.offset, (n_frames, 3)).copy()
+        for k, channel in enumerate(joint.channels):
+            column = values[:, joint.first_channel + k]
+            axis = channel[0]
+            if channel.endswith("position"):
+                translation[:, "XYZ".index(axis)] += column
+            else:
+                local_r = local_r @ _rotation(axis, np.radians(column))
+        if joint.parent < 0:
+            world_r = local_r
+            world_p = translation
+        else:
+            parent_r = rotations[joint.parent]
+            world_r = parent_r @ local_r
+            world_p = world_positions[joint.parent] + np.einsum("tij,tj->ti", parent_r, translation)
+        rotations.append(world_r)
+        world_positions.append(world_p)
+        positions[joint.name] = world_p
+    return positions
+
+
+def _rest_height(joints: list[_Joint]) -> float:
+    """Largest extent of the rest pose (all channels zero), in file units."""
+    zeros = np.zeros((1, sum(len(j.channels) for j in joints)))
+    rest = np.vstack(list(_forward_kinematics(joints, zeros).values()))
+    return float(np.max(np.ptp(rest, axis=0)))
+
+
+def read_bvh(path: Path | str, *, scale: float | str = 0.01) -> Motion:
+    """Read a BVH file into a :class:`Motion` of joint world positions in metres.
+
+    Args:
+        path: the ``.bvh`` file.
+        scale: metres per file unit (default 0.01: centimetres), or ``"auto"``; see the
+            module docstring for the CMU conversions (:data:`CMU_ASF_SCALE`).
+
+    Raises:
+        MotionFileError: no HIERARCHY or MOTION section, a malformed joint, no frames, fewer
+            frame lines than ``Frames:`` (truncated), or a frame line of the wrong length.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise motion_file_error(path, "no such file", "Check the path")
+    text = path.read_text(encoding="utf-8-sig", errors="replace")
+    lines = text.splitlines()
+    first = next((line.strip() for line in lines if line.strip()), "")
+    if first != "HIERARCHY":
+        raise motion_file_error(
+            path,
+            f"a BVH file starts with 'HIERARCHY', this one with {first[:40]!r}",
+            _FIX + "; if this is another format pass format='motive-csv', 'c3d', 'trc' or "
+            "'angles-csv'",
+        )
+    motion_line = next(
+        (k for k, line in enumerate(lines) if line.strip().upper() == "MOTION"), None
+    )
+    if motion_line is None:
+        raise motion_file_error(
+            path, "there is no MOTION section (the file holds a skeleton only)", _FIX
+        )
+    start = next(k for k, line in enumerate(lines) if line.strip() == "HIERARCHY")
+    joints = _parse_hierarchy(lines[start + 1 : motion_line], path)
+    n_channels = sum(len(joint.channels) for joint in joints)
+
+    def header_value(offset: int, label: str) -> float:
+        index = motion_line + offset
+        if index >= len(lines) or not lines[index].strip().startswith(label):
+            raise motion_file_error(
+                path, f"line {index + 1} should be '{label} ...' after MOTION", _FIX
+            )
+        try:
+            return float(lines[index].split(":", 1)[1])
+        except (IndexError, ValueError):
+            raise motion_file_error(
+                path, f"line {index + 1}: cannot read the number in {lines[index]!r}", _FIX
+            ) from None
+
+    n_frames = int(header_value(1, "Frames:"))
+    frame_time = header_value(2, "Frame Time:")
+    if n_frames <= 0:
+        raise motion_file_error(
+            path, f"'Frames: {n_frames}': the file holds no motion", "Export a clip with frames"
+        )
+    if not (math.isfinite(frame_time) and frame_time > 0.0):
+        raise motion_file_error(
+            path, f"'Frame Time: {frame_time}' is not a positive time", "Fix the frame time"
+        )
+    frame_lines = [line for line in lines[motion_line + 3 :] if line.strip()]
+    if len(frame_lines) < n_frames:
+        raise motion_file_error(
+            path,
+            f"the file is truncated: 'Frames: {n_frames}' but {len(frame_lines)} frame lines",
+            _FIX,
+        )
+    frame_lines = frame_lines[:n_frames]
+    values = np.empty((n_frames, n_channels))
+    for index, line in enumerate(frame_lines):
+        cells = line.split()
+        if len(cells) != n_channels:
+            problem = (
+                "the file is truncated: the last frame line"
+                if index == n_frames - 1 and len(cells) < n_channels
+                else f"frame {index + 1}"
+            )
+            raise motion_file_error(
+                path,
+                f"{problem} has {len(cells)} values, the hierarchy has {n_channels} channels",
+                _FIX,
+            )
+        try:
+            values[index] = [float(cell) for cell in cells]
+        except ValueError:
+            raise motion_file_error(
+                path, f"frame {index + 1} holds a value that is not a number", _FIX
+            ) from None
+
+    rest_height = _rest_height(joints)
+    if isinstance(scale, str):
+        if scale != "auto":
+            raise motion_file_error(
+                path, f"scale {scale!r} is not a number or 'auto'", "Pass scale=0.01 or 'auto'"
+            )
+        unit_name, scale_m = min(
+            SCALE_CANDIDATES.items(), key=lambda item: abs(math.log(rest_height * item[1] / 1.7))
+        )
+        units = f"{unit_name} (chosen by scale='auto', {scale_m:g} m per unit)"
+    else:
+        scale_m = float(scale)
+        if not (math.isfinite(scale_m) and scale_m > 0.0):
+            raise motion_file_error(
+                path, f"scale {scale!r} must be a positive number", "Pass e.g. scale=0.01"
+            )
+        unit_name = next((n for n, v in SCALE_CANDIDATES.items() if math.isclose(v, scale_m)), "")
+        units = f"{unit_name or 'file units'} ({scale_m:g} m per unit)"
+    height = rest_height * scale_m
+    low, high = _PLAUSIBLE_HEIGHT_M
+    if not low <= height <= high:
+        suggestion = min(
+            SCALE_CANDIDATES.items(), key=lambda item: abs(math.log(rest_height * item[1] / 1.7))
+        )
+        log.warning(
+            "%s: the rest pose is %.2f m tall at %g m per unit; scale=%g (%s) would make it %.2f m",
+            path,
+            height,
+            scale_m,
+            suggestion[1],
+            suggestion[0],
+            rest_height * suggestion[1],
+        )
+    positions = _forward_kinematics(joints, values)
+    points = {name: xyz * scale_m for name, xyz in positions.items()}
+    time = np.arange(n_frames, dtype=float) * frame_time
+    log.info("%s: %d frames at %.3f Hz, %d joints", path, n_frames, 1.0 / frame_time, len(joints))
+    return Motion(
+        time=time,
+        frame_rate=1.0 / frame_time,
+        points=points,
+        units=units,
+        source=path,
+        format="bvh",
+        up_axis="+y",
+        axes_note="BVH convention: Y up; joint positions from forward kinematics",
+        kinds=dict.fromkeys(points, "joint"),
+        metadata={
+            "scale_m_per_unit": f"{scale_m:.8g}",
+            "rest_height_m": f"{height:.4f}",
+            "root": joints[0].name,
+        },
+    )

@@ -1,0 +1,254 @@
+"""Read and write C3D files (the biomechanics standard, https://www.c3d.org) with ``ezc3d``.
+
+Reading takes the 3-D points of POINT:LABELS (and LABELS2, LABELS3... for more than 255
+points), converts POINT:UNITS to metres, takes the frame rate from POINT:RATE and turns every
+sample whose residual is negative (the C3D mark of "not seen") into NaN. Points that the
+POINT group lists as ANGLES, FORCES, MOMENTS, POWERS, SCALARS or REACTIONS (model outputs
+that Vicon Nexus stores as points) are not positions and are skipped. POINT:Y_SCREEN, when
+present, is the file's up axis (``"+Z"`` in most biomechanics labs).
+
+:func:`write_c3d` writes a :class:`Motion` as a float C3D with residual -1 at gaps, the up
+axis in X_SCREEN/Y_SCREEN and the motion's metadata in a ``TALOS_STS`` parameter group.
+"""
+
+from __future__ import annotations
+
+import logging
+import struct
+from pathlib import Path
+from typing import Any, Final
+
+import ezc3d
+import numpy as np
+
+from talos_sts.motion.types import Motion, length_scale, motion_file_error
+
+log = logging.getLogger(__name__)
+
+_NOT_POSITIONS: Final[tuple[str, ...]] = (
+    "ANGLES",
+    "FORCES",
+    "MOMENTS",
+    "POWERS",
+    "SCALARS",
+    "REACTIONS",
+)
+_FIX_EXPORT: Final[str] = "Export the trial again as C3D, or copy the file again"
+
+
+def _param(group: dict[str, Any], name: str) -> list[Any] | None:
+    entry = group.get(name)
+    if not isinstance(entry, dict) or "value" not in entry:
+        return None
+    value = entry["value"]
+    if isinstance(value, np.ndarray):
+        return list(value.ravel())
+    if isinstance(value, list | tuple):
+        return list(value)
+    return [value]
+
+
+def _labels(point_group: dict[str, Any]) -> list[str]:
+    labels = [str(label).strip() for label in _param(point_group, "LABELS") or []]
+    index = 2
+    while (more := _param(point_group, f"LABELS{index}")) is not None:
+        labels += [str(label).strip() for label in more]
+        index += 1
+    return labels
+
+
+def _expected_size(path: Path) -> int | None:
+    """Bytes the file must hold according to its own header, or None if it cannot tell.
+
+    ezc3d reads a file cut short inside the data block without complaint (the missing frames
+    come back as garbage), so the readers check the length themselves: header block words
+    give the parameter block, the data start, the point and analog counts, the frame range
+    and the scale (negative = 4-byte floats, positive = 2-byte integers).
+    """
+    with path.open("rb") as handle:
+        head = handle.read(512)
+        if len(head) < 512:
+            return None
+        handle.seek((head[0] - 1) * 512)
+        param_head = handle.read(4)
+    if len(param_head) < 4:
+        return None
+    processor = param_head[3] - 83  # 1 Intel, 2 DEC, 3 MIPS (big endian)
+    endian = ">" if processor == 3 else "<"
+    points, analogs, first, last = struct.unpack(endian + "4H", head[2:10])
+    scale_bytes = head[12:16]
+    if processor == 2:  # DEC floats keep the sign in the top bit of the second byte
+        negative = bool(scale_bytes[1] & 0x80)
+    else:
+        negative = struct.unpack(endian + "f", scale_bytes)[0] < 0.0
+    data_start = struct.unpack(endian + "H", head[16:18])[0]
+    if last < first or data_start < 1:
+        return None
+    width = 4 if negative else 2
+    frames = last - first + 1
+    return (data_start - 1) * 512 + frames * (4 * points + analogs) * width
+
+
+def read_c3d(path: Path | str) -> Motion:
+    """Read the 3-D points of a C3D file into a :class:`Motion` (metres, NaN at gaps).
+
+    Raises:
+        MotionFileError: not a C3D file, truncated, no points, no frames, an unknown unit, or
+            no point with any valid sample.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise motion_file_error(path, "no such file", "Check the path")
+    with path.open("rb") as handle:
+        magic = handle.read(2)
+    if len(magic) < 2 or magic[1] != 0x50:
+        raise motion_file_error(
+            path,
+            "not a C3D file (byte 2 of the header block must be 0x50)",
+            "Pass the right file, or the right format: 'motive-csv', 'trc', 'bvh' or 'angles-csv'",
+        )
+    expected = _expected_size(path)
+    actual = path.stat().st_size
+    if expected is not None and actual < expected:
+        raise motion_file_error(
+            path,
+            f"the file is truncated: its header announces {expected} bytes, it holds {actual}",
+            _FIX_EXPORT,
+        )
+    try:
+        c3d = ezc3d.c3d(str(path), extract_forceplat_data=False)
+    except Exception as exc:  # ezc3d raises bare RuntimeError/OSError with its own text
+        raise motion_file_error(path, f"ezc3d cannot read it ({exc})", _FIX_EXPORT) from exc
+
+    point_group: dict[str, Any] = c3d["parameters"]["POINT"]
+    data = np.asarray(c3d["data"]["points"], dtype=float)  # (4, N, T)
+    labels = _labels(point_group)
+    if data.ndim != 3 or data.shape[1] == 0:
+        raise motion_file_error(
+            path, "the file holds no 3-D points", "Export the trial with its marker trajectories"
+        )
+    n_points, n_frames = data.shape[1], data.shape[2]
+    if n_frames == 0:
+        raise motion_file_error(
+            path, "the file holds no frames", "Export a trial range that contains frames"
+        )
+    if len(labels) < n_points:
+        log.warning("%s: %d points but %d labels; naming the rest", path, n_points, len(labels))
+        labels += [f"point{k + 1}" for k in range(len(labels), n_points)]
+
+    residuals = c3d["data"]["meta_points"].get("residuals")
+    xyz = np.transpose(data[:3], (2, 1, 0)).copy()  # (T, N, 3)
+    if residuals is not None:
+        residual = np.asarray(residuals, dtype=float)[0].T  # (T, N)
+        xyz[residual < 0.0] = np.nan
+
+    units_value = _param(point_group, "UNITS")
+    units = str(units_value[0]).strip() if units_value else ""
+    if not units:
+        units = "mm"
+        log.warning("%s: no POINT:UNITS, assuming millimetres (the C3D convention)", path)
+    scale = length_scale(units, path)
+    rate_value = _param(point_group, "RATE")
+    rate = float(rate_value[0]) if rate_value else float(c3d["header"]["points"]["frame_rate"])
+
+    skip: set[str] = set()
+    for group_name in _NOT_POSITIONS:
+        for label in _param(point_group, group_name) or []:
+            skip.add(str(label).strip())
+    points: dict[str, np.ndarray] = {}
+    for index, label in enumerate(labels[:n_points]):
+        if label in skip or not label:
+            continue
+        name = label
+        suffix = 2
+        while name in points:
+            name = f"{label}#{suffix}"
+            suffix += 1
+        points[name] = xyz[:, index, :] * scale
+    if not points:
+        raise motion_file_error(
+            path,
+            "every point is a model output (angles, forces, moments...), none is a position",
+            "Export the marker trajectories too",
+        )
+    empty = [name for name, values in points.items() if not np.any(np.isfinite(values))]
+    if len(empty) == len(points):
+        raise motion_file_error(
+            path,
+            "every point is empty (residual < 0 or NaN in every frame)",
+            "Check that the trial was reconstructed and labeled before export",
+        )
+    for name in empty:
+        log.warning("%s: point %r has no valid sample", path, name)
+
+    up_value = _param(point_group, "Y_SCREEN")
+    up_axis = str(up_value[0]).strip().lower() if up_value else None
+    if up_axis not in ("+x", "-x", "+y", "-y", "+z", "-z"):
+        up_axis = None
+    first_frame = int(c3d["header"]["points"]["first_frame"])
+    metadata: dict[str, str] = {"first_frame": str(first_frame)}
+    ours = c3d["parameters"].get("TALOS_STS", {})
+    for key, entry in ours.items():
+        if key != "__METADATA__" and isinstance(entry, dict) and "value" in entry:
+            value = entry["value"]
+            metadata[key.lower()] = str(value[0]) if isinstance(value, list) and value else ""
+    time = np.arange(n_frames, dtype=float) / rate
+    log.info("%s: %d frames at %.3f Hz, %d points (%s)", path, n_frames, rate, len(points), units)
+    return Motion(
+        time=time,
+        frame_rate=rate,
+        points=points,
+        units=units,
+        source=path,
+        format="c3d",
+        up_axis=up_axis,
+        axes_note=(
+            f"POINT:Y_SCREEN says {up_axis!r} is up" if up_axis else "the file names no up axis"
+        ),
+        metadata=metadata,
+    )
+
+
+def write_c3d(path: Path | str, motion: Motion, *, units: str = "mm") -> Path:
+    """Write the points of ``motion`` as a C3D file (floats; NaN -> residual -1).
+
+    Args:
+        path: the ``.c3d`` file to write.
+        motion: the recording; positions in metres.
+        units: unit of the written coordinates, stored in POINT:UNITS (``"mm"`` or ``"m"``).
+
+    Returns:
+        The path written.
+    """
+    path = Path(path)
+    scale = length_scale(units, path)
+    names = list(motion.points)
+    if not names:
+        raise motion_file_error(path, "nothing to write: the motion has no points", "Add points")
+    xyz = np.stack([motion.points[name] for name in names], axis=1) / scale  # (T, N, 3)
+    missing = ~np.all(np.isfinite(xyz), axis=2)  # (T, N)
+    data = np.zeros((4, len(names), motion.n_frames))
+    data[:3] = np.transpose(np.where(missing[..., None], 0.0, xyz), (2, 1, 0))
+    data[3] = 1.0
+    residuals = np.where(missing.T, -1.0, 0.0)[None, :, :]
+
+    c3d = ezc3d.c3d()
+    c3d["parameters"]["POINT"]["RATE"]["value"] = [motion.frame_rate]
+    c3d["parameters"]["POINT"]["LABELS"]["value"] = tuple(names)
+    c3d["parameters"]["POINT"]["UNITS"]["value"] = [units]
+    c3d["data"]["points"] = data
+    c3d["data"]["meta_points"] = {
+        "residuals": residuals,
+        "camera_masks": np.zeros((7, len(names), motion.n_frames), dtype=bool),
+    }
+    if motion.up_axis is not None:
+        up = motion.up_axis.upper()
+        horizontal = "+X" if up[-1] != "X" else "+Y"
+        c3d.add_parameter("POINT", "X_SCREEN", horizontal)
+        c3d.add_parameter("POINT", "Y_SCREEN", up)
+    for key, value in motion.metadata.items():
+        if str(value):  # C3D has no empty string parameters
+            c3d.add_parameter("TALOS_STS", key.upper()[:32], str(value))
+    c3d.write(str(path))
+    log.debug("wrote %d points x %d frames to %s", len(names), motion.n_frames, path)
+    return path

@@ -1,0 +1,626 @@
+"""Which points of a recording are which body landmarks, and which landmarks each angle needs.
+
+A *landmark* is a body point the angle extraction uses: per side (``left_`` / ``right_``)
+``toe``, ``heel``, ``ankle``, ``knee``, ``hip`` (hip joint centre), ``trochanter``, ``asis``,
+``psis``, ``shoulder``, ``elbow``, ``wrist``; on the midline ``pelvis`` (pelvis centre),
+``lower_spine``, ``t10``, ``sternum``, ``c7``, ``clavicle``, ``neck``, ``head``. Each landmark
+has an ordered list of candidate point names; the first candidate present in the recording
+(with at least one valid sample) is used. The default table covers:
+
+* OptiTrack Motive: skeleton bones (``Skeleton:LThigh`` = hip joint, ``LShin`` = knee,
+  ``LFoot`` = ankle, ``LToe``, ``LUArm`` = shoulder, ``LFArm`` = elbow, ``LHand`` = wrist,
+  ``Hip``, ``Ab``, ``Neck``, ``Head``), the Baseline marker set (``WaistLFront``,
+  ``LKneeOut``, ``LAnkleOut``, ``LHeel``, ``LToeOut``, ``LShoulderTop``, ``LElbowOut``,
+  ``LWristOut``...), Biomech (57) names (``LIAS``, ``LIPS``, ``LFTC``, ``LFLE``, ``LFAL``,
+  ``LFCC``, ``LFM2``, ``LHGT``, ``LHLE``, ``LUSP``, ``CV7``, ``SJN``, ``SXS``...) and plain
+  ``LKnee``-style names;
+* Vicon Plug-in Gait: ``LASI RASI LPSI RPSI LTHI LKNE LTIB LANK LHEE LTOE C7 T10 CLAV STRN
+  LSHO LELB LWRA LWRB`` and the virtual joint centres ``LHJC LKJC LAJC``;
+* OpenSim / OpenCap lab markers: ``r.ASIS_study``, ``L.PSIS_study``, ``r_knee_study``,
+  ``r_mknee_study``, ``r_ankle_study``, ``r_calc_study``, ``r_toe_study``,
+  ``r_shoulder_study``, ``r_lelbow_study``, ``r_lwrist_study``, ``C7_study``, ``RHJC_study``
+  (also without ``_study``), and OpenPose key points (``RHip``, ``RKnee``, ``RBigToe``...);
+* BVH skeletons in the CMU / Mixamo style: ``Hips``, ``LeftUpLeg``, ``LeftLeg``,
+  ``LeftFoot``, ``LeftToeBase``, ``Spine``, ``Neck``, ``Head``, ``LeftArm``, ``LeftForeArm``,
+  ``LeftHand``.
+
+Name matching ignores case, the separators ``_ - . :`` and spaces, and a subject prefix up to
+the last ``:`` (``Skeleton:LKNE``, ``Subject01:LKNE`` and ``mixamorig:LeftLeg`` match
+``LKNE`` and ``LeftLeg``). Two more forms are allowed in a candidate:
+
+* ``A+B`` - the mean of points A and B (both must be present), e.g. ``LWRA+LWRB`` for the
+  wrist centre or ``r_knee_study+r_mknee_study`` for the knee centre;
+* ``NAME@kind`` - only a point of that kind (``marker``, ``joint``, ``rigid_body``,
+  ``model_marker``); Motive uses ``LShin`` both for a marker on the shin and for the shank
+  bone whose origin is the knee, so the default table asks for ``LShin@joint``.
+
+Landmark map file (TOML)
+------------------------
+``load_landmark_map(path)`` reads a TOML file that extends or replaces the default table::
+
+    # my-lab.toml
+    mode = "extend"          # "extend" (default): these names are tried before the defaults
+                             # "replace": only the names in this file are used
+
+    [landmarks]
+    knee = ["{S}_KneeLat", "{Side}KneeOuter"]   # a sided landmark without a side: both sides
+    left_heel = ["HeelMarkerL"]                  # one side only
+    c7 = ["Neck7"]                               # a midline landmark
+    wrist = ["{S}WRI+{S}WRU"]                    # mean of two points
+
+Keys are landmark names (``knee``, ``left_knee``, ``right_knee``, ``c7``...; an unknown key is
+an error that lists the valid ones); values are lists of candidate names. In the names of a
+sided key ``{S}`` becomes ``L``/``R``, ``{s}`` ``l``/``r``, ``{Side}`` ``Left``/``Right`` and
+``{side}`` ``left``/``right``.
+
+Which landmarks each angle needs is :data:`ANGLE_NEEDS` (per side, one alternative of each
+need): ankle - knee, ankle and a foot (toe with heel, or toe with ankle); knee - hip joint
+centre, knee, ankle; hip - hip joint centre, knee and a pelvis orientation; trunk - a pelvis
+centre and the top of the trunk; shoulder - the trunk, shoulder and elbow; elbow - shoulder,
+elbow and wrist. When an angle cannot be computed on either side the error lists these needs,
+the names tried for each landmark and the names the file has.
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any, Final
+
+import numpy as np
+
+from talos_sts.errors import ConfigError, MotionFileError
+from talos_sts.motion.types import ANGLE_NAMES, POINT_KINDS, Motion, motion_file_error
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10 uses the backport declared in pyproject.toml
+    import tomli as tomllib
+
+log = logging.getLogger(__name__)
+
+SIDES: Final[tuple[str, ...]] = ("left", "right")
+SIDED_LANDMARKS: Final[tuple[str, ...]] = (
+    "toe",
+    "heel",
+    "ankle",
+    "knee",
+    "hip",
+    "trochanter",
+    "asis",
+    "psis",
+    "shoulder",
+    "elbow",
+    "wrist",
+)
+MIDLINE_LANDMARKS: Final[tuple[str, ...]] = (
+    "pelvis",
+    "lower_spine",
+    "t10",
+    "sternum",
+    "c7",
+    "clavicle",
+    "neck",
+    "head",
+)
+#: Every landmark name a table may hold.
+LANDMARKS: Final[tuple[str, ...]] = (
+    tuple(f"{side}_{name}" for side in SIDES for name in SIDED_LANDMARKS) + MIDLINE_LANDMARKS
+)
+
+_SEPARATORS: Final[str] = "_-. \t"
+_PLACEHOLDERS: Final[dict[str, dict[str, str]]] = {
+    "left": {"{S}": "L", "{s}": "l", "{Side}": "Left", "{side}": "left"},
+    "right": {"{S}": "R", "{s}": "r", "{Side}": "Right", "{side}": "right"},
+}
+
+# Candidate templates, best first. Joint centres come before surface markers because they
+# are where the segments really pivot; surface markers over the joint axis follow.
+_SIDED_TEMPLATES: Final[dict[str, tuple[str, ...]]] = {
+    "toe": (
+        "{S}Toe@joint",  # Motive bone: origin of the toe bone, the metatarsal heads
+        "{Side}ToeBase",  # CMU / Mixamo BVH
+        "{Side}ToeBase_End",
+        "{Side}Toe_End",
+        "{S}TOE",  # Plug-in Gait
+        "{s}_toe_study",  # OpenCap
+        "{s}_toe",
+        "{S}FM2",  # Motive Biomech (57)
+        "{S}FM1+{S}FM5",
+        "{S}ToeTip",  # Motive Baseline
+        "{S}ToeOut+{S}ToeIn",
+        "{S}ForefootOut+{S}ForefootIn",
+        "{S}ToeOut",
+        "{S}BigToe+{S}SmallToe",  # OpenPose
+        "{S}BigToe",
+        "{S}.Toe.Tip",  # OpenSim gait2392
+    ),
+    "heel": (
+        "{S}HEE",
+        "{s}_calc_study",
+        "{s}_calc",
+        "{S}FCC",
+        "{S}Heel",
+        "{S}HeelBack",
+        "{S}.Heel",
+    ),
+    "ankle": (
+        "{S}AJC",  # Plug-in Gait virtual joint centre
+        "{S}Foot@joint",  # Motive bone: origin of the foot bone, the ankle
+        "{Side}Foot",
+        "{s}_ankle_study+{s}_mankle_study",
+        "{s}_ankle_study",
+        "{s}_ankle+{s}_mankle",
+        "{s}_ankle",
+        "{S}ANK",
+        "{S}FAL+{S}TAM",
+        "{S}FAL",
+        "{S}AnkleOut",
+        "{S}Ankle",
+        "{S}.Ankle.Lat",
+    ),
+    "knee": (
+        "{S}KJC",
+        "{S}Shin@joint",  # Motive bone: origin of the shank, the knee
+        "{Side}Leg",
+        "{s}_knee_study+{s}_mknee_study",
+        "{s}_knee_study",
+        "{s}_knee+{s}_mknee",
+        "{s}_knee",
+        "{S}KNE",
+        "{S}FLE+{S}FME",
+        "{S}FLE",
+        "{S}KneeOut",
+        "{S}Knee",
+        "{S}.Knee.Lat",
+    ),
+    "hip": (
+        "{S}HJC",
+        "{S}HJC_study",
+        "{S}Thigh@joint",  # Motive bone: origin of the thigh, the hip joint
+        "{Side}UpLeg",
+        "{s}_hip",
+        "{S}Hip",  # OpenPose key point (and Motive 3 style joint names)
+    ),
+    "trochanter": ("{S}FTC", "{S}GTR", "{S}GT", "{S}TRO", "{S}.Trochanter"),
+    "asis": (
+        "{S}ASI",
+        "{S}ASIS",
+        "{s}.ASIS_study",
+        "{S}IAS",
+        "Waist{S}Front",
+    ),
+    "psis": (
+        "{S}PSI",
+        "{S}PSIS",
+        "{s}.PSIS_study",
+        "{S}IPS",
+        "Waist{S}Back",
+    ),
+    "shoulder": (
+        "{S}SJC",
+        "{S}UArm@joint",  # Motive bone: origin of the upper arm, the shoulder joint
+        "{Side}Arm",
+        "{s}_shoulder_study",
+        "{S}HGT",
+        "{S}SHO",
+        "{S}CAJ",
+        "{S}ShoulderTop",
+        "{S}Shoulder@marker",  # OpenPose; Motive's LShoulder bone is the clavicle
+        "{s}_shoulder",
+        "{S}.Shoulder",
+    ),
+    "elbow": (
+        "{S}EJC",
+        "{S}FArm@joint",  # Motive bone: origin of the forearm, the elbow
+        "{Side}ForeArm",
+        "{s}_lelbow_study+{s}_melbow_study",
+        "{s}_lelbow_study",
+        "{s}_lelbow+{s}_melbow",
+        "{s}_lelbow",
+        "{S}ELB",
+        "{S}HLE+{S}HME",
+        "{S}HLE",
+        "{S}ElbowOut",
+        "{S}Elbow",
+        "{S}.Elbow.Lat",
+    ),
+    "wrist": (
+        "{S}WJC",
+        "{S}Hand@joint",  # Motive bone: origin of the hand, the wrist
+        "{Side}Hand",
+        "{s}_lwrist_study+{s}_mwrist_study",
+        "{s}_lwrist_study",
+        "{s}_lwrist+{s}_mwrist",
+        "{s}_lwrist",
+        "{S}WRA+{S}WRB",
+        "{S}WRA",
+        "{S}WRB",
+        "{S}USP+{S}RSP",
+        "{S}RSP",
+        "{S}WristOut+{S}WristIn",
+        "{S}WristOut",
+        "{S}Wrist",
+        "{S}.Wrist.Lat",
+    ),
+}
+_MIDLINE_DEFAULTS: Final[dict[str, tuple[str, ...]]] = {
+    "pelvis": ("Hip@joint", "Hips", "Pelvis", "midHip", "Hip@marker"),
+    "lower_spine": ("Ab@joint", "Spine", "L5", "S1"),
+    "t10": ("T10", "TV10", "T8", "TV8", "T12", "TV12"),
+    "sternum": ("STRN", "SXS", "Sternum"),
+    "c7": ("C7", "CV7", "C7_study", "BackTop"),
+    "clavicle": ("CLAV", "SJN", "IJ", "Clavicle"),
+    "neck": ("Neck",),
+    "head": ("LFHD+RFHD+LBHD+RBHD", "LFHD+RFHD", "Head", "HeadTop", "FHD", "Nose"),
+}
+
+
+def _expand(template: str, side: str) -> str:
+    for placeholder, value in _PLACEHOLDERS[side].items():
+        template = template.replace(placeholder, value)
+    return template
+
+
+def normalize_name(name: str) -> str:
+    """The form names are compared in: no subject prefix, lower case, no ``_ - .`` or spaces.
+
+    ``"Skeleton:L_Knee"`` -> ``"lknee"``; ``"r.ASIS_study"`` -> ``"rasisstudy"``.
+    """
+    base = name.rsplit(":", 1)[-1]
+    return "".join(ch for ch in base.lower() if ch not in _SEPARATORS)
+
+
+def _prefix(name: str) -> str:
+    return name.rsplit(":", 1)[0] if ":" in name else ""
+
+
+def _normalize_prefix(prefix: str) -> str:
+    return "".join(ch for ch in prefix.lower() if ch not in _SEPARATORS + ":")
+
+
+@dataclass(frozen=True)
+class Need:
+    """One thing an angle needs: any one alternative, each a set of landmarks all present.
+
+    ``"{side}"`` in a landmark name stands for the side being computed.
+    """
+
+    what: str
+    alternatives: tuple[tuple[str, ...], ...]
+
+    def for_side(self, side: str) -> tuple[tuple[str, ...], ...]:
+        """The alternatives with ``{side}`` replaced by ``"left"`` or ``"right"``."""
+        return tuple(
+            tuple(name.replace("{side}", side) for name in alt) for alt in self.alternatives
+        )
+
+
+_BOTH_PELVIS_PAIRS: Final[tuple[str, ...]] = ("left_asis", "right_asis", "left_psis", "right_psis")
+HIP_CENTRE: Final[Need] = Need(
+    "hip joint centre",
+    (("{side}_hip",), ("{side}_trochanter",), _BOTH_PELVIS_PAIRS),
+)
+KNEE: Final[Need] = Need("knee", (("{side}_knee",),))
+ANKLE: Final[Need] = Need("ankle", (("{side}_ankle",),))
+FOOT: Final[Need] = Need("foot", (("{side}_heel", "{side}_toe"), ("{side}_ankle", "{side}_toe")))
+PELVIS_ORIENTATION: Final[Need] = Need(
+    "pelvis orientation (else the trunk line is used)",
+    (_BOTH_PELVIS_PAIRS, ("{side}_asis", "{side}_psis"), ("lower_spine",)),
+)
+PELVIS_CENTRE: Final[Need] = Need(
+    "pelvis centre",
+    (
+        ("left_hip",),
+        ("right_hip",),
+        ("left_trochanter",),
+        ("right_trochanter",),
+        _BOTH_PELVIS_PAIRS,
+        ("pelvis",),
+    ),
+)
+TRUNK_TOP: Final[Need] = Need(
+    "top of the trunk",
+    (("c7", "clavicle"), ("c7",), ("clavicle",), ("neck",), ("left_shoulder", "right_shoulder")),
+)
+SHOULDER: Final[Need] = Need("shoulder", (("{side}_shoulder",),))
+ELBOW: Final[Need] = Need("elbow", (("{side}_elbow",),))
+WRIST: Final[Need] = Need("wrist", (("{side}_wrist",),))
+
+#: Angle -> what it needs (each :class:`Need` satisfied by one of its alternatives).
+ANGLE_NEEDS: Final[Mapping[str, tuple[Need, ...]]] = MappingProxyType(
+    {
+        "ankle": (KNEE, ANKLE, FOOT),
+        "knee": (HIP_CENTRE, KNEE, ANKLE),
+        "hip": (HIP_CENTRE, KNEE, PELVIS_ORIENTATION),
+        "trunk": (PELVIS_CENTRE, TRUNK_TOP),
+        "shoulder": (PELVIS_CENTRE, TRUNK_TOP, SHOULDER, ELBOW),
+        "elbow": (SHOULDER, ELBOW, WRIST),
+    }
+)
+assert tuple(ANGLE_NEEDS) == ANGLE_NAMES
+
+
+@dataclass(frozen=True)
+class LandmarkMap:
+    """Landmark name -> candidate point names, best first (see the module docstring).
+
+    Attributes:
+        candidates: one entry per landmark of :data:`LANDMARKS` that has candidates.
+    """
+
+    candidates: Mapping[str, tuple[str, ...]]
+
+    def __post_init__(self) -> None:
+        clean: dict[str, tuple[str, ...]] = {}
+        for landmark, names in self.candidates.items():
+            if landmark not in LANDMARKS:
+                raise ConfigError(
+                    f"unknown landmark {landmark!r}; valid landmarks: {', '.join(LANDMARKS)}"
+                )
+            if isinstance(names, str) or not all(isinstance(n, str) and n for n in names):
+                raise ConfigError(
+                    f"landmark {landmark!r}: candidates must be a list of non-empty names, "
+                    f"got {names!r}"
+                )
+            for name in names:
+                for part in name.split("+"):
+                    kind = part.partition("@")[2]
+                    if kind and kind not in POINT_KINDS:
+                        raise ConfigError(
+                            f"landmark {landmark!r}: candidate {name!r} asks for kind "
+                            f"{kind!r}; valid kinds: {', '.join(POINT_KINDS)}"
+                        )
+            clean[landmark] = tuple(names)
+        object.__setattr__(self, "candidates", MappingProxyType(clean))
+
+    def names_for(self, landmark: str) -> tuple[str, ...]:
+        """Candidate names of one landmark (empty if the table has none)."""
+        if landmark not in LANDMARKS:
+            raise ConfigError(f"unknown landmark {landmark!r}; valid: {', '.join(LANDMARKS)}")
+        return self.candidates.get(landmark, ())
+
+    def extended(
+        self, overrides: Mapping[str, Sequence[str]], *, replace: bool = False
+    ) -> LandmarkMap:
+        """A new table with ``overrides`` (landmark -> names) tried first, or alone.
+
+        Keys may be full landmark names (``left_knee``) or, for sided landmarks, the bare
+        name (``knee``) with ``{S}``/``{Side}`` placeholders expanded for both sides.
+        """
+        expanded: dict[str, list[str]] = {}
+        for key, names in overrides.items():
+            if isinstance(names, str):
+                raise ConfigError(f"landmark {key!r}: give a list of names, not {names!r}")
+            if key in SIDED_LANDMARKS:
+                for side in SIDES:
+                    expanded.setdefault(f"{side}_{key}", []).extend(
+                        _expand(name, side) for name in names
+                    )
+            elif key in LANDMARKS:
+                side = key.split("_", 1)[0] if key.split("_", 1)[0] in SIDES else "left"
+                expanded.setdefault(key, []).extend(_expand(name, side) for name in names)
+            else:
+                valid = ", ".join((*SIDED_LANDMARKS, *LANDMARKS))
+                raise ConfigError(f"unknown landmark {key!r}; valid: {valid}")
+        merged: dict[str, tuple[str, ...]] = {}
+        for landmark in LANDMARKS:
+            mine = tuple(expanded.get(landmark, ()))
+            base = () if replace else self.candidates.get(landmark, ())
+            names = mine + tuple(name for name in base if name not in mine)
+            if names:
+                merged[landmark] = names
+        return LandmarkMap(merged)
+
+    def match(self, motion: Motion, *, subject: str | None = None) -> LandmarkMatch:
+        """Find each landmark's points in ``motion``; see :class:`LandmarkMatch`.
+
+        Args:
+            motion: the recording.
+            subject: only use points whose prefix (before the last ``:``) is this name, for
+                files holding several subjects; None uses every point, and raises if one
+                landmark matches points of two subjects.
+        """
+        return match_landmarks(motion, self, subject=subject)
+
+
+def default_landmark_map() -> LandmarkMap:
+    """The built-in table (Motive, Plug-in Gait, OpenSim/OpenCap, OpenPose, CMU/Mixamo BVH)."""
+    candidates: dict[str, tuple[str, ...]] = {}
+    for side in SIDES:
+        for name, templates in _SIDED_TEMPLATES.items():
+            candidates[f"{side}_{name}"] = tuple(_expand(t, side) for t in templates)
+    candidates.update(_MIDLINE_DEFAULTS)
+    return LandmarkMap(candidates)
+
+
+def load_landmark_map(path: Path | str, *, base: LandmarkMap | None = None) -> LandmarkMap:
+    """Read a TOML landmark map (format in the module docstring) over ``base`` (the default).
+
+    Raises:
+        ConfigError: the file is missing, not TOML, has an unknown key, landmark or mode, or
+            a value that is not a list of names.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"{path}: no such landmark map file")
+    try:
+        document: dict[str, Any] = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML ({exc})") from exc
+    unknown = sorted(set(document) - {"mode", "landmarks"})
+    if unknown:
+        raise ConfigError(
+            f"{path}: unknown top-level key(s) {', '.join(unknown)}; valid: mode, [landmarks]"
+        )
+    mode = document.get("mode", "extend")
+    if mode not in ("extend", "replace"):
+        raise ConfigError(f"{path}: mode must be 'extend' or 'replace', got {mode!r}")
+    table = document.get("landmarks", {})
+    if not isinstance(table, dict):
+        raise ConfigError(f"{path}: [landmarks] must be a table of name lists")
+    for key, names in table.items():
+        if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+            raise ConfigError(f"{path}: landmark {key!r} must be a list of names, got {names!r}")
+    try:
+        result = (base or default_landmark_map()).extended(table, replace=mode == "replace")
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from exc
+    log.info("%s: landmark map (%s), %d landmarks", path, mode, len(result.candidates))
+    return result
+
+
+@dataclass(frozen=True)
+class LandmarkMatch:
+    """Which points of a recording stand for which landmarks.
+
+    Attributes:
+        found: landmark -> the point names it is (several: their mean).
+        empty: landmark -> candidate point names that are in the file but hold no valid
+            sample (NaN-only columns); reported when the landmark is needed.
+        names: every point name of the recording (after the subject filter).
+        source: the recording's file, for error messages.
+        landmark_map: the table used.
+    """
+
+    found: Mapping[str, tuple[str, ...]]
+    empty: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+    names: tuple[str, ...] = ()
+    source: Path | None = None
+    landmark_map: LandmarkMap = field(default_factory=default_landmark_map)
+
+    def has(self, *landmarks: str) -> bool:
+        """True when every landmark given was found."""
+        return all(landmark in self.found for landmark in landmarks)
+
+    def first(self, alternatives: Iterable[tuple[str, ...]]) -> tuple[str, ...] | None:
+        """The first alternative (a tuple of landmarks) that was found entirely, or None."""
+        for alternative in alternatives:
+            if self.has(*alternative):
+                return alternative
+        return None
+
+    def position(self, motion: Motion, landmark: str) -> np.ndarray:
+        """Landmark position [m], shape (T, 3): the mean of its points (NaN where any is)."""
+        names = self.found[landmark]
+        stacked = np.stack([motion.points[name] for name in names])
+        mean: np.ndarray = np.mean(stacked, axis=0)
+        return mean
+
+    def used_points(self) -> tuple[str, ...]:
+        """Every point name some landmark uses, each once."""
+        seen: dict[str, None] = {}
+        for names in self.found.values():
+            seen.update(dict.fromkeys(names))
+        return tuple(seen)
+
+    def missing_error(self, angle: str, sides: Sequence[str] = SIDES) -> MotionFileError:
+        """The error for an angle that neither side can compute, naming what is missing."""
+        needs = ANGLE_NEEDS[angle]
+        lines = [f"the {angle} angle cannot be computed on the {' or '.join(sides)} side"]
+        wanted: dict[str, None] = {}
+        for need in needs:
+            for side in sides:
+                options = []
+                for alternative in need.for_side(side):
+                    marks = [
+                        f"{lm}{'' if lm in self.found else ' (missing)'}" for lm in alternative
+                    ]
+                    options.append(" + ".join(marks))
+                    wanted.update(dict.fromkeys(lm for lm in alternative if lm not in self.found))
+                lines.append(f"  {need.what} ({side}): one of " + " | ".join(options))
+        for landmark in wanted:
+            tried = ", ".join(self.landmark_map.names_for(landmark)) or "(no candidates)"
+            lines.append(f"  names tried for {landmark}: {tried}")
+            if landmark in self.empty:
+                lines.append(
+                    f"    present but NaN-only (never seen): {', '.join(self.empty[landmark])}"
+                )
+        shown = ", ".join(self.names[:80]) + (" ..." if len(self.names) > 80 else "")
+        lines.append(f"  the file has: {shown or '(no points)'}")
+        return motion_file_error(
+            self.source,
+            "\n".join(lines),
+            "Add the missing markers' names to a landmark map (load_landmark_map, TOML) or "
+            "rename the markers",
+        )
+
+
+def match_landmarks(
+    motion: Motion, landmark_map: LandmarkMap | None = None, *, subject: str | None = None
+) -> LandmarkMatch:
+    """Find each landmark of ``landmark_map`` (default table) among the points of ``motion``.
+
+    A candidate is used when all its parts exist (with the asked kind) and hold at least one
+    valid sample. Returns a :class:`LandmarkMatch`; nothing is raised for landmarks that are
+    absent (the angles decide what they need).
+
+    Raises:
+        MotionFileError: ``subject`` matches no point, or a landmark's name exists under two
+            subject prefixes and no ``subject`` was given.
+    """
+    landmark_map = landmark_map or default_landmark_map()
+    index: dict[str, list[str]] = {}
+    names = list(motion.points)
+    if subject is not None:
+        wanted = _normalize_prefix(subject)
+        names = [name for name in names if _normalize_prefix(_prefix(name)) == wanted]
+        if not names:
+            prefixes = sorted({_prefix(n) for n in motion.points if _prefix(n)})
+            raise motion_file_error(
+                motion.source,
+                f"no point has the subject prefix {subject!r}; prefixes in the file: "
+                f"{', '.join(prefixes) or '(none)'}",
+                "Pass one of those as subject, or subject=None",
+            )
+    for name in names:
+        index.setdefault(normalize_name(name), []).append(name)
+
+    def lookup(part: str) -> tuple[list[str], list[str]]:
+        """(valid points, NaN-only points) for one candidate part ``NAME`` or ``NAME@kind``."""
+        base, _, kind = part.partition("@")
+        hits = [
+            n for n in index.get(normalize_name(base), []) if not kind or motion.kind(n) == kind
+        ]
+        valid = [n for n in hits if np.any(np.all(np.isfinite(motion.points[n]), axis=1))]
+        return valid, [n for n in hits if n not in valid]
+
+    found: dict[str, tuple[str, ...]] = {}
+    empty: dict[str, tuple[str, ...]] = {}
+    for landmark in LANDMARKS:
+        for candidate in landmark_map.names_for(landmark):
+            chosen: list[str] = []
+            for part in candidate.split("+"):
+                valid, nan_only = lookup(part)
+                if nan_only:
+                    empty[landmark] = tuple(dict.fromkeys((*empty.get(landmark, ()), *nan_only)))
+                if not valid:
+                    chosen = []
+                    break
+                if len({_prefix(n) for n in valid}) > 1:
+                    raise motion_file_error(
+                        motion.source,
+                        f"landmark {landmark} matches points of several subjects: "
+                        f"{', '.join(valid)}",
+                        "Pass subject=<prefix> to use one of them",
+                    )
+                chosen.append(valid[0])
+            if chosen:
+                found[landmark] = tuple(chosen)
+                break
+    log.debug(
+        "%s: landmarks found: %s",
+        motion.source,
+        ", ".join(f"{lm}={'+'.join(pts)}" for lm, pts in found.items()),
+    )
+    return LandmarkMatch(
+        found=MappingProxyType(found),
+        empty=MappingProxyType(empty),
+        names=tuple(names),
+        source=motion.source,
+        landmark_map=landmark_map,
+    )

@@ -1,0 +1,601 @@
+"""From a raw recording to the demonstration TALOS follows: gaps, filter, cycles, time base.
+
+:func:`process` runs the standard chain on a :class:`Motion` (or on :class:`JointAngles` read
+from an angles CSV) and returns a :class:`ProcessedDemo`:
+
+1. **Landmarks**: the points the angles need are found (:mod:`talos_sts.motion.landmarks`);
+   only those are processed, so a gap in an unused marker does no harm.
+2. **Edges**: frames at the start and end where one of those points is not yet (or no
+   longer) seen are trimmed (``trim_edges``).
+3. **Gaps**: interior gaps up to ``max_gap_s`` are filled by cubic (default) or linear
+   interpolation; a longer gap raises :class:`MotionFileError` naming the point and the times.
+4. **Filter**: zero-lag Butterworth low-pass, order ``filter_order`` (4) at ``cutoff_hz``
+   (6 Hz, the usual cut-off for marker data), run forward and backward
+   (``scipy.signal.butter`` + ``sosfiltfilt``, the second-order-sections form of
+   ``filtfilt``).
+5. **Angles**: per side (:mod:`talos_sts.motion.angles`), then left and right averaged
+   (``side="mean"``) or one side taken.
+6. **Cycles**: every sit -> stand in the recording. The pelvis height (along the detected up)
+   between its 2nd and 98th percentiles defines "seated" (lowest quarter) and "standing"
+   (highest quarter); each passage from seated to standing is a rise. Its *onset* is the last
+   frame before the rise at which the movement speed - the larger of the pelvis centre's and
+   the trunk top's speeds - is below ``onset_fraction`` (5 %) of that rise's peak speed; its
+   *end* the first such frame after it. A trunk lean before the pelvis lifts (Schenkman's
+   flexion-momentum phase) is therefore part of the rise. For angle input the knee angle
+   plays the pelvis height (seated = flexed) and the joint angular speed the speed.
+7. **Selection and time base**: ``cycle`` (0 = first rise) is cut out from onset to end, its
+   time restarted at 0, multiplied by ``time_scale`` (2.0 = twice as slow) and resampled every
+   ``dt`` seconds of that scaled time by a cubic spline (``dt=None`` keeps the samples).
+
+Every configuration is a frozen dataclass checked when built (:class:`ConfigError`).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Final
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+from scipy.signal import butter, sosfiltfilt
+
+from talos_sts.errors import ConfigError, MotionFileError
+from talos_sts.motion.angles import AngleConfig, SagittalAngles, compute_angles
+from talos_sts.motion.landmarks import SIDES, match_landmarks
+from talos_sts.motion.types import ANGLE_NAMES, JointAngles, Motion, motion_file_error
+
+log = logging.getLogger(__name__)
+
+GAP_METHODS: Final[tuple[str, ...]] = ("cubic", "linear")
+SIDE_CHOICES: Final[tuple[str, ...]] = ("mean", *SIDES)
+
+
+@dataclass(frozen=True)
+class ProcessingConfig:
+    """Settings of :func:`process`; every field is checked when the config is built.
+
+    Attributes:
+        max_gap_s: longest interior gap filled [s]; longer ones are an error.
+        gap_method: ``"cubic"`` or ``"linear"`` interpolation across gaps.
+        trim_edges: drop leading/trailing frames where a needed point is missing.
+        cutoff_hz: low-pass cut-off [Hz]; None skips the filter.
+        filter_order: Butterworth order (applied forward and backward: zero lag).
+        onset_fraction: speed threshold of onset and end, as a fraction of the rise's peak
+            speed (0 < f < 0.5).
+        min_rise_m: the pelvis must rise at least this much [m] for a sit-to-stand.
+        min_rise_deg: for angle input, the knee must extend at least this much [deg].
+        cycle: which rise to keep, 0 = the first.
+        side: ``"mean"`` of left and right, or ``"left"`` / ``"right"``.
+        crop: cut the selected rise out (True) or keep the whole recording (False).
+        time_scale: multiplies the time of the result (> 0; 2.0 = twice as slow).
+        dt: resampling step [s] of the (scaled) result; None keeps the samples.
+        angles: how the angles are extracted (frame, landmarks, subject).
+    """
+
+    max_gap_s: float = 0.2
+    gap_method: str = "cubic"
+    trim_edges: bool = True
+    cutoff_hz: float | None = 6.0
+    filter_order: int = 4
+    onset_fraction: float = 0.05
+    min_rise_m: float = 0.15
+    min_rise_deg: float = 30.0
+    cycle: int = 0
+    side: str = "mean"
+    crop: bool = True
+    time_scale: float = 1.0
+    dt: float | None = None
+    angles: AngleConfig = field(default_factory=AngleConfig)
+
+    def __post_init__(self) -> None:
+        def positive(name: str, value: float | None, allow_none: bool = False) -> None:
+            if value is None and allow_none:
+                return
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, int | float)
+                or not math.isfinite(value)
+                or value <= 0
+            ):
+                raise ConfigError(f"{name} must be a positive number, got {value!r}")
+
+        if not isinstance(self.max_gap_s, int | float) or not (
+            math.isfinite(self.max_gap_s) and self.max_gap_s >= 0
+        ):
+            raise ConfigError(f"max_gap_s must be >= 0 seconds, got {self.max_gap_s!r}")
+        if self.gap_method not in GAP_METHODS:
+            raise ConfigError(
+                f"gap_method {self.gap_method!r} is unknown; valid: {', '.join(GAP_METHODS)}"
+            )
+        positive("cutoff_hz", self.cutoff_hz, allow_none=True)
+        if (
+            isinstance(self.filter_order, bool)
+            or not isinstance(self.filter_order, int)
+            or not 1 <= self.filter_order <= 8
+        ):
+            raise ConfigError(f"filter_order must be an integer 1..8, got {self.filter_order!r}")
+        if not isinstance(self.onset_fraction, int | float) or not (
+            0.0 < self.onset_fraction < 0.5
+        ):
+            raise ConfigError(
+                f"onset_fraction must be between 0 and 0.5 (a fraction of the peak speed), got "
+                f"{self.onset_fraction!r}"
+            )
+        positive("min_rise_m", self.min_rise_m)
+        positive("min_rise_deg", self.min_rise_deg)
+        if isinstance(self.cycle, bool) or not isinstance(self.cycle, int) or self.cycle < 0:
+            raise ConfigError(f"cycle must be an integer >= 0 (0 = first rise), got {self.cycle!r}")
+        if self.side not in SIDE_CHOICES:
+            raise ConfigError(f"side {self.side!r} is unknown; valid: {', '.join(SIDE_CHOICES)}")
+        positive("time_scale", self.time_scale)
+        positive("dt", self.dt, allow_none=True)
+        if not isinstance(self.angles, AngleConfig):
+            raise ConfigError("angles must be an AngleConfig")
+
+
+@dataclass(frozen=True)
+class Cycle:
+    """One sit -> stand found in a recording (times in the recording's time base).
+
+    Attributes:
+        index: position in the recording, 0 = first rise.
+        onset: movement onset [s] (speed above the threshold before the rise).
+        end: movement end [s] (speed back below the threshold after the rise).
+        rise_start: the pelvis leaves the seated level [s] (knee for angle input).
+        rise_end: the pelvis reaches the standing level [s].
+        peak_speed: peak movement speed of the rise [m/s] (angle input: [rad/s]).
+    """
+
+    index: int
+    onset: float
+    end: float
+    rise_start: float
+    rise_end: float
+    peak_speed: float
+
+    @property
+    def duration(self) -> float:
+        """End minus onset [s]."""
+        return self.end - self.onset
+
+    def describe(self) -> str:
+        """``"cycle 0: 0.55-2.43 s (1.88 s)"``."""
+        return f"cycle {self.index}: {self.onset:.2f}-{self.end:.2f} s ({self.duration:.2f} s)"
+
+
+@dataclass(frozen=True)
+class ProcessedDemo:
+    """A processed demonstration.
+
+    Attributes:
+        angles: the selected rise, radians; time from 0 at onset (when cropped), scaled by
+            ``time_scale`` and resampled at ``dt``.
+        full: the whole (edge-trimmed) recording after gap filling and filtering, radians,
+            in the recording's time base.
+        onset: onset of the selected rise [s], recording time.
+        end: end of the selected rise [s], recording time.
+        cycles: every rise found.
+        cycle: index of the selected rise in ``cycles``.
+        sagittal: per-side angles, frame and landmarks (None for angle input).
+        source: the file, if any.
+        config: the settings used.
+    """
+
+    angles: JointAngles
+    full: JointAngles
+    onset: float
+    end: float
+    cycles: tuple[Cycle, ...]
+    cycle: int
+    sagittal: SagittalAngles | None
+    source: Path | None
+    config: ProcessingConfig
+
+
+def _runs(missing: np.ndarray) -> list[tuple[int, int]]:
+    """(start, stop) index pairs of the True runs of a boolean array (T,)."""
+    padded = np.concatenate([[False], missing, [False]])
+    changes = np.flatnonzero(np.diff(padded.astype(np.int8)))
+    return list(zip(changes[::2].tolist(), changes[1::2].tolist(), strict=True))
+
+
+def fill_gaps(
+    time: np.ndarray,
+    values: np.ndarray,
+    *,
+    max_gap_s: float,
+    method: str = "cubic",
+    name: str = "signal",
+    source: Path | None = None,
+) -> np.ndarray:
+    """Fill the NaN gaps of ``values`` (T,) or (T, k) over ``time`` (T,) [s].
+
+    A frame is missing when any of its k values is NaN. Interior gaps up to ``max_gap_s`` are
+    interpolated (``"cubic"`` spline through every valid frame, or ``"linear"``); gaps at
+    the edges up to ``max_gap_s`` hold the nearest valid value.
+
+    Raises:
+        MotionFileError: a gap is longer than ``max_gap_s``, or there are fewer than two valid
+            frames.
+    """
+    if method not in GAP_METHODS:
+        raise ConfigError(f"gap method {method!r} is unknown; valid: {', '.join(GAP_METHODS)}")
+    array = np.array(values, dtype=float)
+    flat = array.reshape(array.shape[0], -1)
+    missing = ~np.all(np.isfinite(flat), axis=1)
+    if not np.any(missing):
+        return array
+    valid = np.flatnonzero(~missing)
+    if valid.size < 2:
+        raise motion_file_error(
+            source,
+            f"{name} is seen in {valid.size} frame(s) only",
+            "Fill it in the capture software or use another marker (landmark map)",
+        )
+    step = float(np.median(np.diff(time)))
+    for start, stop in _runs(missing):
+        length = (stop - start) * step
+        if length > max_gap_s + 1e-9:
+            raise motion_file_error(
+                source,
+                f"{name} has a gap of {length:.3f} s ({stop - start} frames, "
+                f"{time[start]:.3f}-{time[stop - 1]:.3f} s), longer than max_gap_s={max_gap_s} s",
+                "Fill the gap in the capture software, raise max_gap_s, or map the landmark "
+                "to another marker (landmark map)",
+            )
+    good_t = time[valid]
+    good = flat[valid]
+    if method == "cubic" and valid.size >= 4:
+        filled = CubicSpline(good_t, good, axis=0, bc_type="natural")(time)
+    else:
+        filled = np.column_stack(
+            [np.interp(time, good_t, good[:, k]) for k in range(good.shape[1])]
+        )
+    # Edges: hold the first/last valid value rather than extrapolate a spline.
+    filled[: valid[0]] = good[0]
+    filled[valid[-1] + 1 :] = good[-1]
+    flat_out = np.where(missing[:, None], filled, flat)
+    result: np.ndarray = flat_out.reshape(array.shape)
+    return result
+
+
+def lowpass(
+    values: np.ndarray, rate: float, cutoff_hz: float, order: int = 4, *, name: str = "signal"
+) -> np.ndarray:
+    """Zero-lag Butterworth low-pass of ``values`` (T, ...) sampled at ``rate`` [Hz].
+
+    Raises:
+        ConfigError: the cut-off is not below the Nyquist frequency ``rate / 2``.
+        MotionFileError: the signal holds NaN or is too short to filter.
+    """
+    nyquist = 0.5 * rate
+    if not 0.0 < cutoff_hz < nyquist:
+        raise ConfigError(
+            f"cutoff_hz={cutoff_hz} must be below the Nyquist frequency {nyquist:g} Hz of "
+            f"{rate:g} Hz data"
+        )
+    array = np.asarray(values, dtype=float)
+    if not np.all(np.isfinite(array)):
+        raise MotionFileError(f"{name}: cannot filter a signal with gaps; fill them first")
+    sos = butter(order, cutoff_hz / nyquist, output="sos")
+    default_pad = 3 * (2 * len(sos) + 1)
+    if array.shape[0] < 4:
+        raise MotionFileError(f"{name}: {array.shape[0]} samples are too few to filter")
+    filtered: np.ndarray = sosfiltfilt(
+        sos, array, axis=0, padlen=min(default_pad, array.shape[0] - 1)
+    )
+    return filtered
+
+
+def detect_cycles(
+    time: np.ndarray,
+    height: np.ndarray,
+    speed: np.ndarray,
+    *,
+    min_rise: float,
+    onset_fraction: float = 0.05,
+) -> tuple[Cycle, ...]:
+    """Every sit -> stand of a recording.
+
+    Args:
+        time: time stamps [s], (T,).
+        height: a signal that is low when seated and high when standing (pelvis height [m],
+            or minus the knee angle [rad]), (T,).
+        speed: movement speed (T,), >= 0.
+        min_rise: smallest height change that counts as a rise (same unit as ``height``).
+        onset_fraction: onset/end threshold as a fraction of each rise's peak speed.
+
+    Returns:
+        The rises in time order (empty when the height never changes by ``min_rise``).
+    """
+    low_p, high_p = np.percentile(height, [2.0, 98.0])
+    span = float(high_p - low_p)
+    if span < min_rise:
+        return ()
+    low = low_p + 0.25 * span
+    high = low_p + 0.75 * span
+    state = ""
+    rises: list[tuple[int, int]] = []  # (last seated frame, first standing frame)
+    sits: list[tuple[int, int]] = []  # (last standing frame, first seated frame)
+    last_seated = last_standing = -1
+    for k, h in enumerate(height):
+        if h < low:
+            if state == "standing":
+                sits.append((last_standing, k))
+            state, last_seated = "seated", k
+        elif h > high:
+            if state == "seated":
+                rises.append((last_seated, k))
+            state, last_standing = "standing", k
+    n = len(time)
+    cycles = []
+    for index, (leave, arrive) in enumerate(rises):
+        before = [s for s in sits if s[1] <= leave]
+        after = [s for s in sits if s[0] >= arrive]
+        lower = before[-1][1] if before else 0
+        upper = after[0][0] if after else n - 1
+        peak = float(np.max(speed[leave : arrive + 1]))
+        threshold = onset_fraction * peak
+        onset = leave
+        while onset > lower and speed[onset] > threshold:
+            onset -= 1
+        if speed[onset] > threshold:  # no quiet frame: take the slowest one
+            onset = lower + int(np.argmin(speed[lower : leave + 1]))
+        end = arrive
+        while end < upper and speed[end] > threshold:
+            end += 1
+        if speed[end] > threshold:
+            end = arrive + int(np.argmin(speed[arrive : upper + 1]))
+        cycles.append(
+            Cycle(
+                index=index,
+                onset=float(time[onset]),
+                end=float(time[end]),
+                rise_start=float(time[leave]),
+                rise_end=float(time[arrive]),
+                peak_speed=peak,
+            )
+        )
+    return tuple(cycles)
+
+
+def resample(
+    angles: JointAngles, dt: float | None = None, *, time: np.ndarray | None = None
+) -> JointAngles:
+    """Angles on a new time base: every ``dt`` seconds from the first sample, or at ``time``.
+
+    A cubic spline through the samples; times outside the samples are an error.
+    """
+    if (dt is None) == (time is None):
+        raise ConfigError("give exactly one of dt and time")
+    if dt is not None:
+        if not (math.isfinite(dt) and dt > 0):
+            raise ConfigError(f"dt must be a positive number of seconds, got {dt!r}")
+        count = math.floor(angles.duration / dt + 1e-9) + 1
+        new_time = angles.time[0] + dt * np.arange(count)
+    else:
+        new_time = np.asarray(time, dtype=float)
+        if new_time.size and (
+            new_time[0] < angles.time[0] - 1e-9 or new_time[-1] > angles.time[-1] + 1e-9
+        ):
+            raise ConfigError(
+                f"resampling times {new_time[0]:.3f}-{new_time[-1]:.3f} s fall outside the "
+                f"samples {angles.time[0]:.3f}-{angles.time[-1]:.3f} s"
+            )
+    values = angles.as_array()
+    if not np.all(np.isfinite(values)):
+        raise MotionFileError("cannot resample angles with gaps; fill them first")
+    if angles.n_frames < 2:
+        return JointAngles.from_array(new_time, np.repeat(values, new_time.size, axis=0))
+    spline = CubicSpline(angles.time, values, axis=0)
+    return JointAngles.from_array(new_time, spline(new_time))
+
+
+def _select(cycles: tuple[Cycle, ...], config: ProcessingConfig, source: Path | None) -> Cycle:
+    if not cycles:
+        raise motion_file_error(source, "no sit-to-stand found", "Check the recording")
+    if config.cycle >= len(cycles):
+        listing = "; ".join(cycle.describe() for cycle in cycles)
+        raise ConfigError(
+            f"{source or '<motion data>'}: cycle={config.cycle} does not exist; "
+            f"{len(cycles)} sit-to-stand cycle(s) found: {listing}. "
+            f"Pass cycle=0..{len(cycles) - 1}"
+        )
+    return cycles[config.cycle]
+
+
+def _finish(
+    full: JointAngles,
+    cycles: tuple[Cycle, ...],
+    config: ProcessingConfig,
+    source: Path | None,
+    sagittal: SagittalAngles | None,
+) -> ProcessedDemo:
+    chosen = _select(cycles, config, source)
+    if config.crop:
+        keep = (full.time >= chosen.onset - 1e-9) & (full.time <= chosen.end + 1e-9)
+        cut = JointAngles.from_array(full.time[keep], full.as_array()[keep])
+        result = cut.with_time((cut.time - chosen.onset) * config.time_scale)
+    else:
+        result = full.with_time(full.time[0] + (full.time - full.time[0]) * config.time_scale)
+    if config.dt is not None:
+        result = resample(result, config.dt)
+    log.info(
+        "%s: %d rise(s); using %s; %d samples over %.2f s",
+        source,
+        len(cycles),
+        chosen.describe(),
+        result.n_frames,
+        result.duration,
+    )
+    return ProcessedDemo(
+        angles=result,
+        full=full,
+        onset=chosen.onset,
+        end=chosen.end,
+        cycles=cycles,
+        cycle=chosen.index,
+        sagittal=sagittal,
+        source=source,
+        config=config,
+    )
+
+
+def _valid_span(
+    time: np.ndarray, series: dict[str, np.ndarray], source: Path | None
+) -> tuple[int, int]:
+    """(start, stop) of the frames from the first in which every series is seen to the last."""
+    starts, stops = [], []
+    for name, values in series.items():
+        seen = np.flatnonzero(np.all(np.isfinite(values.reshape(values.shape[0], -1)), axis=1))
+        if seen.size == 0:
+            raise motion_file_error(source, f"{name} is never seen", "Use another marker")
+        starts.append((seen[0], name))
+        stops.append((seen[-1] + 1, name))
+    start, late = max(starts)
+    stop, early = min(stops)
+    if stop - start < 2:
+        raise motion_file_error(
+            source,
+            f"the needed points are never seen together: {late} appears at {time[start]:.3f} s "
+            f"but {early} is gone after {time[stop - 1]:.3f} s",
+            "Check the labeling of those markers",
+        )
+    return int(start), int(stop)
+
+
+def _process_motion(motion: Motion, config: ProcessingConfig) -> ProcessedDemo:
+    match = match_landmarks(motion, config.angles.landmarks, subject=config.angles.subject)
+    used = match.used_points()
+    if not used:
+        raise match.missing_error("knee")
+    points = {name: motion.points[name] for name in used}
+    start, stop = 0, motion.n_frames
+    if config.trim_edges:
+        start, stop = _valid_span(motion.time, points, motion.source)
+        if (start, stop) != (0, motion.n_frames):
+            log.info(
+                "%s: trimmed to %.3f-%.3f s, where every needed point is seen",
+                motion.source,
+                motion.time[start],
+                motion.time[stop - 1],
+            )
+    time = motion.time[start:stop]
+    processed: dict[str, np.ndarray] = {}
+    for name, xyz in points.items():
+        values = fill_gaps(
+            time,
+            xyz[start:stop],
+            max_gap_s=config.max_gap_s,
+            method=config.gap_method,
+            name=f"point {name!r}",
+            source=motion.source,
+        )
+        if config.cutoff_hz is not None:
+            values = lowpass(
+                values, motion.frame_rate, config.cutoff_hz, config.filter_order, name=name
+            )
+        processed[name] = values
+    clean = motion.sliced(start, stop).with_points(processed)
+    sagittal = compute_angles(clean, config.angles, match=match)
+    full = sagittal.combined(config.side)
+
+    up = sagittal.plane.up
+    height = sagittal.pelvis @ up
+    pelvis_speed = np.linalg.norm(np.gradient(sagittal.pelvis, time, axis=0), axis=1)
+    trunk_speed = np.linalg.norm(np.gradient(sagittal.trunk_top, time, axis=0), axis=1)
+    speed = np.fmax(pelvis_speed, trunk_speed)
+    cycles = detect_cycles(
+        time, height, speed, min_rise=config.min_rise_m, onset_fraction=config.onset_fraction
+    )
+    if not cycles:
+        span = float(np.ptp(height)) if np.all(np.isfinite(height)) else float("nan")
+        raise motion_file_error(
+            motion.source,
+            f"no sit-to-stand found: the pelvis height varies by {span:.3f} m, less than "
+            f"min_rise_m={config.min_rise_m} m (or never goes from seated to standing)",
+            "Record from seated to standing, or lower min_rise_m",
+        )
+    return _finish(full, cycles, config, motion.source, sagittal)
+
+
+def _process_angles(angles: JointAngles, config: ProcessingConfig) -> ProcessedDemo:
+    time = angles.time
+    values = angles.as_array()
+    start, stop = 0, angles.n_frames
+    if config.trim_edges:
+        start, stop = _valid_span(
+            time, {f"angle {n!r}": values[:, k] for k, n in enumerate(ANGLE_NAMES)}, None
+        )
+    time = time[start:stop]
+    columns = []
+    for k, name in enumerate(ANGLE_NAMES):
+        column = fill_gaps(
+            time,
+            values[start:stop, k],
+            max_gap_s=config.max_gap_s,
+            method=config.gap_method,
+            name=f"angle {name!r}",
+        )
+        columns.append(column)
+    table = np.column_stack(columns)
+    if config.cutoff_hz is not None:
+        rate = 1.0 / float(np.median(np.diff(time)))
+        table = lowpass(table, rate, config.cutoff_hz, config.filter_order, name="angles")
+    full = JointAngles.from_array(time, table)
+    rates = np.gradient(table[:, :4], time, axis=0)  # ankle, knee, hip, trunk
+    speed = np.linalg.norm(rates, axis=1)
+    cycles = detect_cycles(
+        time,
+        -full.knee,
+        speed,
+        min_rise=math.radians(config.min_rise_deg),
+        onset_fraction=config.onset_fraction,
+    )
+    if not cycles:
+        raise MotionFileError(
+            f"no sit-to-stand found: the knee angle varies by "
+            f"{math.degrees(float(np.ptp(full.knee))):.1f} degrees, less than min_rise_deg="
+            f"{config.min_rise_deg} (or never goes from flexed to extended). Lower min_rise_deg "
+            f"or check the angles"
+        )
+    return _finish(full, cycles, config, None, None)
+
+
+def process(data: Motion | JointAngles, config: ProcessingConfig | None = None) -> ProcessedDemo:
+    """Process a recording (or angles) into the demonstration TALOS follows.
+
+    Args:
+        data: a :class:`Motion` from any reader, or :class:`JointAngles` (an angles CSV).
+        config: the settings (default :class:`ProcessingConfig`).
+
+    Returns:
+        The selected rise's angles, the whole filtered recording, onset/end and every cycle.
+
+    Raises:
+        MotionFileError: missing landmarks, a gap longer than ``max_gap_s``, or no rise.
+        ConfigError: ``cycle`` beyond the rises found (the message lists them), or a
+            cut-off above the Nyquist frequency.
+    """
+    config = config or ProcessingConfig()
+    if isinstance(data, JointAngles):
+        return _process_angles(data, config)
+    if not isinstance(data, Motion):
+        raise ConfigError(f"process() takes a Motion or JointAngles, not {type(data).__name__}")
+    return _process_motion(data, config)
+
+
+def scale_time(angles: JointAngles, factor: float) -> JointAngles:
+    """The same samples over ``factor`` times the duration, from the same start (factor > 0)."""
+    if not (math.isfinite(factor) and factor > 0):
+        raise ConfigError(f"time scale must be a positive number, got {factor!r}")
+    return angles.with_time(angles.time[0] + (angles.time - angles.time[0]) * factor)
+
+
+def cycles_summary(cycles: Sequence[Cycle]) -> str:
+    """One line per cycle, for logs and error messages."""
+    return "\n".join(cycle.describe() for cycle in cycles) or "(no cycle)"

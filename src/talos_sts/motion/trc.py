@@ -1,0 +1,201 @@
+"""Read and write OpenSim TRC marker files (tab separated text).
+
+The layout OpenSim (and Motive's TRC export, Vicon, OpenCap) write is::
+
+    PathFileType\t4\t(X/Y/Z)\tsubject01.trc
+    DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames
+    100.00\t100.00\t300\t2\tmm\t100.00\t1\t300
+    Frame#\tTime\tLASI\t\t\tRASI\t\t
+    \t\tX1\tY1\tZ1\tX2\tY2\tZ2
+    <blank>
+    1\t0.000\t102.3\t934.1\t-120.4\t101.8\t933.0\t121.7
+    ...
+
+Gaps are empty cells (or NaN). Units are ``mm`` or ``m`` (also ``cm``). OpenSim's axes are
+Y up, X forward, but files from other tools keep the lab's axes, so :attr:`Motion.up_axis`
+stays None and the vertical is found from the data.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from pathlib import Path
+from typing import Final
+
+import numpy as np
+
+from talos_sts.motion.types import Motion, length_scale, motion_file_error
+
+log = logging.getLogger(__name__)
+
+_REQUIRED: Final[tuple[str, ...]] = ("DataRate", "NumFrames", "NumMarkers", "Units")
+_FIX_EXPORT: Final[str] = "Export the trial again as TRC, or copy the file again"
+
+
+def _split(line: str) -> list[str]:
+    """TRC is tab separated; a few writers use spaces, which only works without gaps."""
+    line = line.rstrip("\r\n")
+    return line.split("\t") if "\t" in line else line.split()
+
+
+def read_trc(path: Path | str) -> Motion:
+    """Read an OpenSim TRC file into a :class:`Motion` (metres, NaN at gaps).
+
+    Raises:
+        MotionFileError: the first line is not ``PathFileType``, a header value is missing,
+            no frames, fewer frames than NumFrames (truncated), a non-numeric cell, or no
+            marker with any data.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise motion_file_error(path, "no such file", "Check the path")
+    text_all = path.read_text(encoding="utf-8-sig", errors="replace")
+    text_ends_with_newline = text_all.endswith("\n")
+    lines = text_all.splitlines()
+    if not lines or not lines[0].startswith("PathFileType"):
+        first = lines[0][:60] if lines else ""
+        raise motion_file_error(
+            path,
+            f"line 1 should start with 'PathFileType' (a TRC header), found {first!r}",
+            _FIX_EXPORT + "; if this is another format pass format='motive-csv', 'c3d', 'bvh' "
+            "or 'angles-csv'",
+        )
+    if len(lines) < 5:
+        raise motion_file_error(
+            path,
+            f"the header is truncated ({len(lines)} lines; a TRC header has 5)",
+            _FIX_EXPORT,
+        )
+    keys = [key.strip() for key in _split(lines[1])]
+    values = [value.strip() for value in _split(lines[2])]
+    header = dict(zip(keys, values, strict=False))
+    missing = [key for key in _REQUIRED if not header.get(key)]
+    if missing:
+        raise motion_file_error(
+            path,
+            f"line 2-3 lack {', '.join(missing)} (found {', '.join(keys)})",
+            "A TRC header names DataRate, CameraRate, NumFrames, NumMarkers, Units, "
+            "OrigDataRate, OrigDataStartFrame, OrigNumFrames on line 2 and their values on "
+            "line 3",
+        )
+    try:
+        rate = float(header["DataRate"])
+        n_frames = int(float(header["NumFrames"]))
+        n_markers = int(float(header["NumMarkers"]))
+    except ValueError:
+        raise motion_file_error(
+            path,
+            f"DataRate/NumFrames/NumMarkers are not numbers: {lines[2]!r}",
+            _FIX_EXPORT,
+        ) from None
+    units = header["Units"]
+    scale = length_scale(units, path)
+
+    name_cells = _split(lines[3])
+    if len(name_cells) < 2 or name_cells[0].strip() != "Frame#":
+        raise motion_file_error(
+            path,
+            f"line 4 should start with 'Frame#\\tTime', found {lines[3][:40]!r}",
+            _FIX_EXPORT,
+        )
+    names = [cell.strip() for cell in name_cells[2::3] if cell.strip()]
+    if len(names) != n_markers:
+        log.warning(
+            "%s: NumMarkers says %d, the names row has %d; using the names row",
+            path,
+            n_markers,
+            len(names),
+        )
+    if not names:
+        raise motion_file_error(path, "the names row (line 4) names no marker", _FIX_EXPORT)
+
+    width = 2 + 3 * len(names)
+    rows = [line for line in lines[5:] if line.strip()]
+    if not rows:
+        raise motion_file_error(
+            path, "the header is complete but there are no frames", "Export a non-empty trial"
+        )
+    if len(rows) < n_frames:
+        raise motion_file_error(
+            path,
+            f"the file is truncated: NumFrames is {n_frames} but {len(rows)} frames follow",
+            _FIX_EXPORT,
+        )
+    if len(rows) > n_frames:
+        log.warning("%s: NumFrames is %d but %d frames follow", path, n_frames, len(rows))
+    table = np.full((len(rows), width), np.nan)
+    for r, line in enumerate(rows):
+        cells = line.rstrip("\r\n").split("\t") if "\t" in line else line.split()
+        if r == len(rows) - 1 and len(cells) < width and not text_ends_with_newline:
+            # Writers may drop empty trailing cells, but a short last row without its line
+            # end is a file cut in the middle of a frame.
+            raise motion_file_error(
+                path,
+                f"the file is truncated: the last row has {len(cells)} of {width} cells",
+                _FIX_EXPORT,
+            )
+        for column, text in enumerate(cells[:width]):
+            text = text.strip()
+            if not text:
+                continue
+            try:
+                table[r, column] = float(text)
+            except ValueError:
+                raise motion_file_error(
+                    path,
+                    f"line {6 + r}, column {column + 1}: {text!r} is not a number",
+                    "Fix or remove that cell, or export the trial again",
+                ) from None
+    time = table[:, 1]
+    if not np.all(np.isfinite(time)):
+        bad = int(np.argmax(~np.isfinite(time)))
+        raise motion_file_error(path, f"frame {bad + 1} has no time", _FIX_EXPORT)
+    points = {name: table[:, 2 + 3 * k : 5 + 3 * k] * scale for k, name in enumerate(names)}
+    empty = [name for name, xyz in points.items() if not np.any(np.isfinite(xyz))]
+    if len(empty) == len(points):
+        raise motion_file_error(
+            path, "every marker column is empty (NaN only)", "Export a trial with marker data"
+        )
+    for name in empty:
+        log.warning("%s: marker %r has no data", path, name)
+    path_line = _split(lines[0])
+    metadata = {"file_name": path_line[3].strip() if len(path_line) > 3 else ""}
+    log.info("%s: %d frames at %.3f Hz, %d markers (%s)", path, len(rows), rate, len(names), units)
+    return Motion(
+        time=time,
+        frame_rate=rate,
+        points=points,
+        units=units,
+        source=path,
+        format="trc",
+        up_axis=None,
+        axes_note="OpenSim's convention is Y up; TRC files from other tools keep the lab's axes",
+        metadata=metadata,
+    )
+
+
+def write_trc(path: Path | str, motion: Motion, *, units: str = "mm") -> Path:
+    """Write ``motion`` as an OpenSim TRC file (gaps as empty cells). Returns the path."""
+    path = Path(path)
+    scale = length_scale(units, path)
+    names = list(motion.points)
+    n = motion.n_frames
+    rate = f"{motion.frame_rate:.2f}"
+    lines = [
+        f"PathFileType\t4\t(X/Y/Z)\t{path.name}",
+        "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\t"
+        "OrigDataStartFrame\tOrigNumFrames",
+        f"{rate}\t{rate}\t{n}\t{len(names)}\t{units}\t{rate}\t1\t{n}",
+        "Frame#\tTime\t" + "\t".join(f"{name}\t\t" for name in names),
+        "\t\t" + "\t".join(f"X{k}\tY{k}\tZ{k}" for k in range(1, len(names) + 1)),
+        "",
+    ]
+    for frame in range(n):
+        cells = [str(frame + 1), f"{motion.time[frame]:.6f}"]
+        for name in names:
+            xyz = motion.points[name][frame] / scale
+            cells += ["" if not math.isfinite(v) else f"{v:.6f}" for v in xyz]
+        lines.append("\t".join(cells))
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path
