@@ -20,9 +20,10 @@ from an angles CSV) and returns a :class:`ProcessedDemo`:
    (highest quarter); each passage from seated to standing is a rise. Its *onset* is the last
    frame before the rise at which the movement speed - the larger of the pelvis centre's and
    the trunk top's speeds - is below ``onset_fraction`` (5 %) of that rise's peak speed; its
-   *end* the first such frame after it. A trunk lean before the pelvis lifts (Schenkman's
-   flexion-momentum phase) is therefore part of the rise. For angle input the knee angle
-   plays the pelvis height (seated = flexed) and the joint angular speed the speed.
+   *end* the first such frame after it; dips below the threshold shorter than
+   ``min_pause_s`` (0.2 s) do not count as a stop. A trunk lean before the pelvis lifts
+   (Schenkman's flexion-momentum phase) is therefore part of the rise. For angle input the
+   knee angle plays the pelvis height (seated = flexed) and the joint angular speed the speed.
 7. **Selection and time base**: ``cycle`` (0 = first rise) is cut out from onset to end, its
    time restarted at 0, multiplied by ``time_scale`` (2.0 = twice as slow) and resampled every
    ``dt`` seconds of that scaled time by a cubic spline (``dt=None`` keeps the samples).
@@ -66,6 +67,7 @@ class ProcessingConfig:
         filter_order: Butterworth order (applied forward and backward: zero lag).
         onset_fraction: speed threshold of onset and end, as a fraction of the rise's peak
             speed (0 < f < 0.5).
+        min_pause_s: a speed dip shorter than this [s] does not end a movement.
         min_rise_m: the pelvis must rise at least this much [m] for a sit-to-stand.
         min_rise_deg: for angle input, the knee must extend at least this much [deg].
         cycle: which rise to keep, 0 = the first.
@@ -82,6 +84,7 @@ class ProcessingConfig:
     cutoff_hz: float | None = 6.0
     filter_order: int = 4
     onset_fraction: float = 0.05
+    min_pause_s: float = 0.2
     min_rise_m: float = 0.15
     min_rise_deg: float = 30.0
     cycle: int = 0
@@ -125,6 +128,7 @@ class ProcessingConfig:
                 f"onset_fraction must be between 0 and 0.5 (a fraction of the peak speed), got "
                 f"{self.onset_fraction!r}"
             )
+        positive("min_pause_s", self.min_pause_s)
         positive("min_rise_m", self.min_rise_m)
         positive("min_rise_deg", self.min_rise_deg)
         if isinstance(self.cycle, bool) or not isinstance(self.cycle, int) or self.cycle < 0:
@@ -298,6 +302,7 @@ def detect_cycles(
     *,
     min_rise: float,
     onset_fraction: float = 0.05,
+    min_pause_s: float = 0.2,
 ) -> tuple[Cycle, ...]:
     """Every sit -> stand of a recording.
 
@@ -308,9 +313,14 @@ def detect_cycles(
         speed: movement speed (T,), >= 0.
         min_rise: smallest height change that counts as a rise (same unit as ``height``).
         onset_fraction: onset/end threshold as a fraction of each rise's peak speed.
+        min_pause_s: a dip of the speed below the threshold that lasts less than this [s]
+            (a brief hesitation, or the instant near seat-off when hip and knee both turn)
+            does not split a movement.
 
     Returns:
         The rises in time order (empty when the height never changes by ``min_rise``).
+        Onset is the last quiet frame before the movement, end the first quiet frame after
+        it (or the slowest frame when the subject never pauses between movements).
     """
     low_p, high_p = np.percentile(height, [2.0, 98.0])
     span = float(high_p - low_p)
@@ -332,6 +342,8 @@ def detect_cycles(
                 rises.append((last_seated, k))
             state, last_standing = "standing", k
     n = len(time)
+    step = float(np.median(np.diff(time))) if n > 1 else 1.0
+    pause_frames = max(1, round(min_pause_s / step))
     cycles = []
     for index, (leave, arrive) in enumerate(rises):
         before = [s for s in sits if s[1] <= leave]
@@ -339,16 +351,19 @@ def detect_cycles(
         lower = before[-1][1] if before else 0
         upper = after[0][0] if after else n - 1
         peak = float(np.max(speed[leave : arrive + 1]))
-        threshold = onset_fraction * peak
+        moving = speed > onset_fraction * peak
+        for start, stop in _runs(~moving):
+            if start > 0 and stop < n and stop - start < pause_frames:
+                moving[start:stop] = True  # a short pause inside the movement
         onset = leave
-        while onset > lower and speed[onset] > threshold:
+        while onset > lower and moving[onset]:
             onset -= 1
-        if speed[onset] > threshold:  # no quiet frame: take the slowest one
+        if moving[onset]:  # no quiet frame since the previous movement: take the slowest one
             onset = lower + int(np.argmin(speed[lower : leave + 1]))
         end = arrive
-        while end < upper and speed[end] > threshold:
+        while end < upper and moving[end]:
             end += 1
-        if speed[end] > threshold:
+        if moving[end]:
             end = arrive + int(np.argmin(speed[arrive : upper + 1]))
         cycles.append(
             Cycle(
@@ -510,7 +525,12 @@ def _process_motion(motion: Motion, config: ProcessingConfig) -> ProcessedDemo:
     trunk_speed = np.linalg.norm(np.gradient(sagittal.trunk_top, time, axis=0), axis=1)
     speed = np.fmax(pelvis_speed, trunk_speed)
     cycles = detect_cycles(
-        time, height, speed, min_rise=config.min_rise_m, onset_fraction=config.onset_fraction
+        time,
+        height,
+        speed,
+        min_rise=config.min_rise_m,
+        onset_fraction=config.onset_fraction,
+        min_pause_s=config.min_pause_s,
     )
     if not cycles:
         span = float(np.ptp(height)) if np.all(np.isfinite(height)) else float("nan")
@@ -555,6 +575,7 @@ def _process_angles(angles: JointAngles, config: ProcessingConfig) -> ProcessedD
         speed,
         min_rise=math.radians(config.min_rise_deg),
         onset_fraction=config.onset_fraction,
+        min_pause_s=config.min_pause_s,
     )
     if not cycles:
         raise MotionFileError(
