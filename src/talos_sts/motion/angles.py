@@ -138,9 +138,9 @@ class AngleConfig:
         landmarks: the landmark table; None = :func:`default_landmark_map`.
         subject: the subject prefix to use in files with several subjects.
         pelvis_tilt_offset_deg: the ASIS-PSIS line's anterior tilt in upright standing,
-            subtracted from the pelvis tilt [deg]. 0 (default) is the Plug-in Gait
-            convention: the line is the pelvis's horizontal; pass about 10-15 for real
-            subjects when upright standing must read hip 0.
+            subtracted from the pelvis tilt taken from that line [deg]. 0 (default) is the
+            Plug-in Gait convention: the line is the pelvis's horizontal; pass about 10-15
+            for real subjects when upright standing must read hip 0.
     """
 
     up: str | tuple[float, float, float] = "auto"
@@ -506,9 +506,9 @@ def compute_angles(
         if shank is not None and thigh is not None:
             angles["knee"] = _unwrap(shank - thigh)
         if thigh is not None:
-            pelvis_tilt, words = _pelvis_tilt(motion, match, plane, side, pelvis, trunk)
+            pelvis_tilt, words = _pelvis_tilt(motion, match, plane, side, pelvis, trunk, offset)
             if pelvis_tilt is not None:
-                angles["hip"] = _unwrap(pelvis_tilt - offset - thigh)
+                angles["hip"] = _unwrap(pelvis_tilt - thigh)
                 notes.append(f"{side} pelvis orientation: {words}")
         angles["trunk"] = trunk
         shoulder = match.position(motion, f"{side}_shoulder") if has(f"{side}_shoulder") else None
@@ -547,8 +547,12 @@ def _pelvis_tilt(
     side: str,
     pelvis: np.ndarray,
     trunk: np.ndarray | None,
+    asis_psis_offset: float,
 ) -> tuple[np.ndarray | None, str]:
-    """Pelvis anterior tilt [rad] (T,) of one side's hip angle, and its source in words."""
+    """Pelvis anterior tilt [rad] (T,) of one side's hip angle, and its source in words.
+
+    ``asis_psis_offset`` [rad] is subtracted when the tilt comes from the ASIS-PSIS line.
+    """
     alternative = match.first(PELVIS_ORIENTATION.for_side(side))
     if alternative is not None and alternative[0] != "lower_spine":
         if len(alternative) == 4:
@@ -562,7 +566,7 @@ def _pelvis_tilt(
             asis = match.position(motion, f"{side}_asis")
             psis = match.position(motion, f"{side}_psis")
         anterior = asis - psis
-        tilt = np.arctan2(-(anterior @ plane.up), anterior @ plane.forward)
+        tilt = np.arctan2(-(anterior @ plane.up), anterior @ plane.forward) - asis_psis_offset
         return tilt, "mid-PSIS -> mid-ASIS line" if len(alternative) == 4 else "PSIS -> ASIS line"
     if alternative is not None:
         spine = match.position(motion, "lower_spine") - pelvis

@@ -217,7 +217,6 @@ def read_motive_csv(path: Path | str, *, unlabeled: bool = False) -> Motion:
             "Every frame needs its 'Time (Seconds)' cell; export the take again",
         )
 
-    scale = 1.0
     units = fields.get("Length Units")
     if units is None:
         units = "Meters"
@@ -225,18 +224,20 @@ def read_motive_csv(path: Path | str, *, unlabeled: bool = False) -> Motion:
     scale = length_scale(units, path)
 
     # Bones, then measured markers, keep a shared name; the others get their type appended.
-    ordered = sorted(complete.items(), key=lambda item: _TYPE_ORDER.index(item[0][0]))
+    ordered = sorted(complete, key=lambda asset: _TYPE_ORDER.index(asset[0]))
+    keys: dict[tuple[str, str, str], str] = {}
+    for kind_text, name, ident in ordered:
+        key = name
+        if key in keys.values():
+            key = f"{name} ({kind_text.title()})"
+        if key in keys.values():
+            key = f"{name} ({kind_text.title()} {ident})"
+        keys[(kind_text, name, ident)] = key
     points: dict[str, np.ndarray] = {}
     kinds: dict[str, str] = {}
-    for (kind_text, name, ident), axes in ordered:
-        key = name
-        if key in points:
-            key = f"{name} ({kind_text.title()})"
-        if key in points:
-            key = f"{name} ({kind_text.title()} {ident})"
-        xyz = table[:, [axes["X"], axes["Y"], axes["Z"]]] * scale
-        points[key] = xyz
-        kinds[key] = _TYPE_KINDS[kind_text]
+    for asset, axes in complete.items():  # file order
+        points[keys[asset]] = table[:, [axes["X"], axes["Y"], axes["Z"]]] * scale
+        kinds[keys[asset]] = _TYPE_KINDS[asset[0]]
 
     empty = [name for name, xyz in points.items() if not np.any(np.isfinite(xyz))]
     if len(empty) == len(points):
