@@ -215,3 +215,9 @@ def test_a_recording_without_a_rise_is_rejected() -> None:
 def test_invalid_processing_configs_are_refused_when_built(kwargs: dict[str, object]) -> None:
     with pytest.raises(ConfigError):
         ProcessingConfig(**kwargs)  # type: ignore[arg-type]
+
+
+def test_a_recording_whose_names_match_no_landmark_says_so() -> None:
+    motion = Motion(time=np.arange(10) / 100.0, frame_rate=100.0, points={"M1": np.zeros((10, 3))})
+    with pytest.raises(MotionFileError, match=r"no point matches any body landmark.*M1"):
+        process(motion)

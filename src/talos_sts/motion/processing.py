@@ -487,7 +487,12 @@ def _process_motion(motion: Motion, config: ProcessingConfig) -> ProcessedDemo:
     match = match_landmarks(motion, config.angles.landmarks, subject=config.angles.subject)
     used = match.used_points()
     if not used:
-        raise match.missing_error("knee")
+        shown = ", ".join(motion.names[:40]) or "(no points)"
+        raise motion_file_error(
+            motion.source,
+            f"no point matches any body landmark; the file has: {shown}",
+            "Name the markers in a landmark map (load_landmark_map, TOML)",
+        )
     points = {name: motion.points[name] for name in used}
     start, stop = 0, motion.n_frames
     if config.trim_edges:
