@@ -9,7 +9,15 @@ import numpy as np
 import pytest
 
 from talos_sts.errors import MotionFileError
-from talos_sts.motion import Motion, read_motion
+from talos_sts.motion import (
+    Motion,
+    compute_angles,
+    demo_angles,
+    demo_motion,
+    match_landmarks,
+    read_motion,
+)
+from talos_sts.motion.angles import hip_joint_centre
 from talos_sts.motion.motive_csv import read_motive_csv, write_motive_csv
 
 # Line 1 as Motive 2.x writes it (one take, 3 frames exported at 120 Hz, millimetres).
@@ -317,3 +325,44 @@ def test_motive_csv_bones_in_local_coordinates_are_dropped(tmp_path: Path) -> No
     motion = read_motive_csv(path)
     assert "Skeleton:LShin" not in motion.points
     assert "Skeleton:LKNE" in motion.points
+
+
+def test_a_motive_skeleton_export_gives_the_angles_of_the_figure(tmp_path: Path) -> None:
+    # Motive bones of the synthetic figure: each bone's position is its proximal joint.
+    demo = demo_motion()
+    p = demo.points
+    hips = {s: hip_joint_centre(demo, match_landmarks(demo), s) for s in ("left", "right")}
+    anterior = 0.5 * (p["LASI"] + p["RASI"]) - 0.5 * (p["LPSI"] + p["RPSI"])
+    anterior /= np.linalg.norm(anterior, axis=1, keepdims=True)
+    right = p["RASI"] - p["LASI"]
+    right /= np.linalg.norm(right, axis=1, keepdims=True)
+    pelvis_up = np.cross(right, anterior)
+    bones: dict[str, np.ndarray] = {}
+    for side, s in (("left", "L"), ("right", "R")):
+        found = hips[side]
+        assert found is not None
+        bones[f"Skeleton:{s}Thigh"] = found[0]
+        bones[f"Skeleton:{s}Shin"] = p[f"{s}KNE"]
+        bones[f"Skeleton:{s}Foot"] = p[f"{s}ANK"]
+        bones[f"Skeleton:{s}Toe"] = p[f"{s}TOE"]
+        bones[f"Skeleton:{s}UArm"] = p[f"{s}SHO"]
+        bones[f"Skeleton:{s}FArm"] = p[f"{s}ELB"]
+        bones[f"Skeleton:{s}Hand"] = 0.5 * (p[f"{s}WRA"] + p[f"{s}WRB"])
+    pelvis = 0.5 * (bones["Skeleton:LThigh"] + bones["Skeleton:RThigh"])
+    bones["Skeleton:Hip"] = pelvis
+    bones["Skeleton:Ab"] = pelvis + 0.1 * pelvis_up
+    bones["Skeleton:Neck"] = 0.5 * (p["C7"] + p["CLAV"])
+    skeleton = Motion(
+        time=demo.time,
+        frame_rate=demo.frame_rate,
+        points=bones,
+        kinds=dict.fromkeys(bones, "joint"),
+    )
+    path = write_motive_csv(tmp_path / "skeleton.csv", skeleton, units="Millimeters")
+    motion = read_motion(path)
+    assert isinstance(motion, Motion)
+    result = compute_angles(motion)
+    assert result.match.found["left_knee"] == ("Skeleton:LShin",)
+    assert result.match.found["lower_spine"] == ("Skeleton:Ab",)
+    error = np.degrees(np.abs(result.combined().as_array() - demo_angles().as_array()))
+    assert float(error.max()) < 0.5
