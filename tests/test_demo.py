@@ -1,0 +1,246 @@
+"""The demo end to end with real MuJoCo rollouts and renders, on the smallest budget."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from talos_sts.demo import (
+    FILES,
+    DemoBudget,
+    load_demo_trajectory,
+    run_demo,
+    talos_sagittal_angles,
+)
+from talos_sts.render import rendering_available
+from talos_sts.sagittal import SAGITTAL_ANGLES, talos_targets_from_sagittal
+from talos_sts.scene import TalosScene
+from tests.test_report import check_report_numbers, linked_files
+
+RUN_NAMES = ["slsqp_m6", "ga_m6", "slsqp_m20", "cmaes_m6"]
+RUN_FILES = ["result.json", "force_profile.csv", "trajectory.csv", "sensors.npz", "convergence.png"]
+RENDERS = ["fig5_seated", "fig5_standing", "filmstrip", "video_assisted", "video_unassisted"]
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any], list[str]]:
+    out = tmp_path_factory.mktemp("demo") / "demo"
+    messages: list[str] = []
+    summary = run_demo(out, quick=True, progress=messages.append, budget=DemoBudget.tiny())
+    return out, summary, messages
+
+
+def _snapshot(root: Path) -> dict[str, bytes]:
+    return {
+        str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()
+    }
+
+
+def _siblings(out: Path) -> list[str]:
+    return sorted(p.name for p in out.parent.iterdir() if p.name.startswith(f".{out.name}."))
+
+
+def test_every_artefact_is_written(demo: tuple[Path, dict[str, Any], list[str]]) -> None:
+    out, summary, _ = demo
+    expected = [k for k in FILES if k not in RENDERS or rendering_available()[0]]
+    for key in expected:
+        assert (out / FILES[key]).stat().st_size > 0, FILES[key]
+    for name in RUN_NAMES:
+        for f in RUN_FILES:
+            assert (out / "runs" / name / f).is_file(), f"runs/{name}/{f}"
+        run_json = json.loads((out / "runs" / name / "result.json").read_text())
+        assert run_json["rbf"]["m"] == (20 if name == "slsqp_m20" else 6)
+    assert json.loads((out / "summary.json").read_text()) == summary
+    assert _siblings(out) == []  # no temporary or old folder left behind
+
+
+def test_summary_holds_the_runs_the_baseline_and_provenance(
+    demo: tuple[Path, dict[str, Any], list[str]],
+) -> None:
+    _, s, _ = demo
+    assert [r["name"] for r in s["runs"]] == RUN_NAMES
+    assert [r["m"] for r in s["runs"]] == [6, 6, 20, 6]
+    assert [r["solver"] for r in s["runs"]] == ["slsqp", "ga", "slsqp", "cmaes"]
+    assert [r["paper_wall_time_s"] for r in s["runs"]] == [41.0, 4922.0, None, None]
+    for r in s["runs"]:
+        assert set(r["terms"]) == {"K1*f1_head", "K2*f2_foot_pitch", "K3*f3_torso_vel",
+                                   "K4*f4_weights"}  # fmt: skip
+        assert math.isclose(sum(r["terms"].values()), r["fun"], rel_tol=1e-9)
+        assert 0 < r["nfev"] <= {"slsqp_m6": 14, "ga_m6": 12, "slsqp_m20": 21,
+                                 "cmaes_m6": 10}[r["name"]]  # fmt: skip
+        assert r["wall_time_s"] > 0 and isinstance(r["stood"], bool)
+        assert r["peak_force_N"]["left"] >= 0 and r["impulse_Ns"]["left"] >= 0
+    assert s["baseline"]["stood"] is False and s["baseline"]["reasons"]
+    assert s["baseline"]["fun"] > 0
+    assert s["quick"] is True
+    assert s["machine"]["cpu_count"] == os.cpu_count()
+    assert {"mujoco", "numpy", "talos-sts"} <= set(s["versions"])
+    assert s["date"][:2] == "20"
+    assert s["demonstration"]["synthetic"] is True
+    assert s["best_run"] in RUN_NAMES
+
+
+def test_table_csv_matches_the_summary(demo: tuple[Path, dict[str, Any], list[str]]) -> None:
+    out, s, _ = demo
+    with (out / "table.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert [r["run"] for r in rows] == RUN_NAMES
+    for row, run in zip(rows, s["runs"], strict=True):
+        assert math.isclose(float(row["J"]), run["fun"], rel_tol=1e-8)
+        assert math.isclose(float(row["K2*f2_foot_pitch"]), run["terms"]["K2*f2_foot_pitch"],
+                            rel_tol=1e-8)  # fmt: skip
+        assert math.isclose(float(row["peak_force_left_N"]), run["peak_force_N"]["left"],
+                            rel_tol=1e-8)  # fmt: skip
+        assert math.isclose(float(row["wall_time_s"]), run["wall_time_s"], rel_tol=1e-8)
+        assert int(row["nfev"]) == run["nfev"] and int(row["m"]) == run["m"]
+        assert row["stood_up"] == ("yes" if run["stood"] else "no")
+    assert rows[0]["paper_wall_time_s"] == "41" and rows[1]["paper_wall_time_s"] == "4922"
+
+
+def test_html_links_only_files_that_exist(demo: tuple[Path, dict[str, Any], list[str]]) -> None:
+    out, _, _ = demo
+    text = (out / "index.html").read_text()
+    links = linked_files(text)
+    for link in links:
+        assert "://" not in link and not link.startswith("/"), link
+        assert (out / link).is_file(), link
+    for key in ("fig3", "fig4", "angles", "table"):
+        assert FILES[key] in links
+    if rendering_available()[0]:
+        for key in RENDERS:
+            assert FILES[key] in links
+        assert text.count("<video") == 2
+
+
+def test_every_number_in_the_html_equals_summary_json(
+    demo: tuple[Path, dict[str, Any], list[str]],
+) -> None:
+    out, _, _ = demo
+    summary = json.loads((out / "summary.json").read_text())
+    assert check_report_numbers((out / "index.html").read_text(), summary) > 60
+
+
+def test_renders_are_real_images(demo: tuple[Path, dict[str, Any], list[str]]) -> None:
+    ok, msg = rendering_available()
+    if not ok:
+        pytest.skip(msg)
+    from PIL import Image
+
+    out, _, _ = demo
+    img = {
+        k: np.asarray(Image.open(out / FILES[k]).convert("RGB"), dtype=float)
+        for k in ("fig5_seated", "fig5_standing", "filmstrip", "fig3", "fig4", "angles")
+    }
+    for k, a in img.items():
+        assert a.std() > 10.0, f"{k} looks blank (pixel std {a.std():.1f})"
+    assert img["fig5_seated"].shape == img["fig5_standing"].shape
+    diff = np.abs(img["fig5_seated"] - img["fig5_standing"]).mean()
+    assert diff > 3.0, f"seated and standing renders barely differ ({diff:.2f})"
+    import imageio.v2 as imageio
+
+    for key in ("video_assisted", "video_unassisted"):
+        reader: Any = imageio.get_reader(str(out / FILES[key]), format="FFMPEG")
+        try:
+            frames = [np.asarray(f, dtype=float) for f in reader]
+        finally:
+            reader.close()
+        assert len(frames) >= 10
+        assert frames[0].std() > 10.0
+        assert np.abs(frames[0] - frames[-1]).mean() > 1.0  # something moved
+
+
+def test_progress_reports_stages_and_solvers(demo: tuple[Path, dict[str, Any], list[str]]) -> None:
+    _, _, messages = demo
+    text = "\n".join(messages)
+    for stage in ("retargeting", "baseline", "run 4/4", "figures", "index.html", "done"):
+        assert stage in text, stage
+    solver_lines = [m for m in messages if "evaluations, best J" in m]
+    for label in ("SLSQP, m = 6", "genetic algorithm, m = 6", "SLSQP, m = 20", "CMA-ES, m = 6"):
+        assert any(m.startswith(label) for m in solver_lines), label
+
+
+def test_a_crash_half_way_leaves_the_earlier_results_intact(tmp_path: Path) -> None:
+    out = tmp_path / "demo"
+    first = run_demo(out, quick=True, budget=DemoBudget.tiny(), render=False)
+    before = _snapshot(out)
+    assert "Rendering was not possible" in (out / "index.html").read_text()
+    assert not (out / FILES["fig5_seated"]).exists()
+
+    def crash(msg: str) -> None:  # inside the GA, after run 1 was written to the temp folder
+        if msg.startswith("genetic algorithm, m = 6: generation 1"):
+            raise RuntimeError("simulated crash")
+
+    with pytest.raises(RuntimeError, match="simulated crash"):
+        run_demo(out, quick=True, progress=crash, budget=DemoBudget.tiny(), render=False)
+    assert _snapshot(out) == before
+    assert _siblings(out) == []
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary == first
+    check_report_numbers((out / "index.html").read_text(), summary)
+
+    second = run_demo(out, quick=True, budget=DemoBudget.tiny(), render=False, seed=1)
+    assert json.loads((out / "summary.json").read_text()) == second
+    assert second["seed"] == 1 and first["seed"] == 0
+    assert _siblings(out) == []
+    check_report_numbers((out / "index.html").read_text(), second)
+
+
+def test_an_interrupted_swap_and_a_killed_run_are_tidied(tmp_path: Path) -> None:
+    out = tmp_path / "demo"
+    out.mkdir()
+    (out / "summary.json").write_text('{"earlier": true}')
+    # A swap killed between its two renames, and the folder of a run killed while building.
+    out.rename(tmp_path / ".demo.old")
+    child = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                           capture_output=True, text=True, check=True)  # fmt: skip
+    stale = tmp_path / f".demo.tmp-{int(child.stdout)}-abcd"
+    stale.mkdir()
+
+    def stop(msg: str) -> None:
+        raise RuntimeError("stop")
+
+    with pytest.raises(RuntimeError):
+        run_demo(out, quick=True, progress=stop, budget=DemoBudget.tiny())
+    assert json.loads((out / "summary.json").read_text()) == {"earlier": True}
+    assert _siblings(out) == []
+
+
+def test_load_demo_trajectory_gives_the_synthetic_human_demonstration(scene: TalosScene) -> None:
+    traj, human, note = load_demo_trajectory(scene)
+    assert human is not None
+    assert "not recorded from a person" in note
+    traj.check_joints(scene)
+    assert human.time[-1] <= traj.time[-1]
+
+
+def test_load_demo_trajectory_falls_back_without_retargeting(
+    scene: TalosScene, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setitem(sys.modules, "talos_sts.retarget", None)  # import raises ImportError
+    traj, human, note = load_demo_trajectory(scene)
+    assert human is None
+    assert traj.source == "builtin stand-up"
+    assert "builtin stand-up" in note and "not a human recording" in note
+
+
+def test_sagittal_angles_invert_the_retargeting_map(scene: TalosScene) -> None:
+    rng = np.random.default_rng(3)
+    deg = {n: rng.uniform(0, 40, 25) for n in SAGITTAL_ANGLES}
+    deg["knee"] = rng.uniform(0, 100, 25)
+    rad = {n: np.radians(v) for n, v in deg.items()}
+    targets = talos_targets_from_sagittal(**rad, ankle_offset=scene.standing_ankle_offset)
+    joints = np.tile(scene.targets_of(scene.seated_qpos), (25, 1))
+    for name, v in targets.items():
+        joints[:, scene.joint_index(name)] = v
+    back = talos_sagittal_angles(scene, joints)
+    for n in SAGITTAL_ANGLES:
+        np.testing.assert_allclose(back[n], deg[n], atol=1e-9, err_msg=n)
