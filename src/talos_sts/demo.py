@@ -145,8 +145,9 @@ class DemoBudget:
     """How much work the demo does: solver budgets and render sizes.
 
     One evaluation (a 4-5 s simulated stand-up) takes about 0.1 s of one core, so on a 2-core
-    machine (batches run in parallel) :meth:`full` runs about 6 minutes, :meth:`quick` under
-    one minute and :meth:`tiny` (for tests) a few seconds, renders included.
+    machine (batches run in parallel) :meth:`full` runs about 5 minutes (measured: 400 s with
+    other jobs sharing the 2 cores), :meth:`quick` about 30 s and :meth:`tiny` (for tests)
+    about 10 s, renders included; the renders and videos of :meth:`full` take about 30 s.
 
     Attributes:
         runs: the optimisation runs, in order.
@@ -537,7 +538,7 @@ def run_demo(
     Args:
         out_dir: results folder (the CLI's default is ``results/demo``); created or replaced.
         quick: small budgets (:meth:`DemoBudget.quick`, about a minute) instead of the full
-            ones (:meth:`DemoBudget.full`, about 6 minutes on 2 cores).
+            ones (:meth:`DemoBudget.full`, about 5 minutes on 2 cores).
         progress: called with one line of text per stage and, at most every
             ``budget.progress_every_s`` seconds, with a solver's evaluations and best J. An
             exception it raises aborts the run (``out_dir`` is left as it was).
