@@ -120,24 +120,33 @@ QUICK = Plan(
 
 @dataclass(frozen=True)
 class Timing:
+    """Wall times [s] (``time.perf_counter``) and process CPU times [s] (all threads,
+    ``time.process_time``) of repeated calls. On a shared machine the wall time rises with
+    other load, the CPU time much less: a CPU-time ratio is the cross-check of a wall ratio."""
+
     best: float
     median: float
     samples: tuple[float, ...]
+    cpu_best: float
+    cpu_median: float
 
     def to_dict(self) -> dict[str, Any]:
-        return {"best_s": self.best, "median_s": self.median, "samples_s": list(self.samples)}
+        return {
+            "best_s": self.best,
+            "median_s": self.median,
+            "samples_s": list(self.samples),
+            "cpu_best_s": self.cpu_best,
+            "cpu_median_s": self.cpu_median,
+        }
+
+
+def _timing(wall: list[float], cpu: list[float]) -> Timing:
+    return Timing(min(wall), statistics.median(wall), tuple(wall), min(cpu), statistics.median(cpu))
 
 
 def timed(fn: Callable[[], object], repeats: int, warmup: int = 1) -> Timing:
-    """Best and median wall time [s] of ``fn()`` over ``repeats`` calls after ``warmup``."""
-    for _ in range(warmup):
-        fn()
-    samples = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        samples.append(time.perf_counter() - t0)
-    return Timing(min(samples), statistics.median(samples), tuple(samples))
+    """Best and median time of ``fn()`` over ``repeats`` calls after ``warmup`` calls."""
+    return timed_interleaved([fn], repeats, warmup)[0]
 
 
 def timed_interleaved(
@@ -148,13 +157,16 @@ def timed_interleaved(
     for _ in range(warmup):
         for fn in fns:
             fn()
-    samples: list[list[float]] = [[] for _ in fns]
+    wall: list[list[float]] = [[] for _ in fns]
+    cpu: list[list[float]] = [[] for _ in fns]
     for _ in range(repeats):
         for i, fn in enumerate(fns):
+            c0 = time.process_time()
             t0 = time.perf_counter()
             fn()
-            samples[i].append(time.perf_counter() - t0)
-    return [Timing(min(s), statistics.median(s), tuple(s)) for s in samples]
+            wall[i].append(time.perf_counter() - t0)
+            cpu[i].append(time.process_time() - c0)
+    return [_timing(w, c) for w, c in zip(wall, cpu, strict=True)]
 
 
 def load_avg() -> list[float] | None:
@@ -220,7 +232,7 @@ def bench_throughput(
     try:
         t_ceil1 = timed(ceiling1, max(1, plan.repeats - 1))
         # The ratio is the headline: measure the 2-thread ceiling and evaluate alternately.
-        t_ceil2, t_eval_big = timed_interleaved([ceiling2, evaluate_big], plan.repeats)
+        t_ceil2, t_eval_big = timed_interleaved([ceiling2, evaluate_big], plan.repeats + 2)
     finally:
         pool2.close()
 
@@ -267,12 +279,16 @@ def bench_throughput(
         # the rest: state broadcast, result slicing and divergence checks in Simulator.rollout
         "residual_ms": 1e3 * (t_eval_big.best - t_ceil2.best - parts),
         "non_rollout_fraction": 1.0 - t_ceil2.best / t_eval_big.best,
+        "non_rollout_fraction_cpu": 1.0 - t_ceil2.cpu_best / t_eval_big.cpu_best,
     }
     return {"ceiling": ceiling, "evaluate": per_batch, "breakdown": breakdown}, {
         "ceiling_steps_per_s": steps / t_ceil2.best,
         "ceiling_steps_per_s_1thread": steps / t_ceil1.best,
         "eval_steps_per_s_batch64": per_batch[str(plan.big)]["steps_per_s"],
         "ratio_to_ceiling": t_ceil2.best / t_eval_big.best,
+        "ratio_to_ceiling_median": t_ceil2.median / t_eval_big.median,
+        "ratio_to_ceiling_cpu": t_ceil2.cpu_best / t_eval_big.cpu_best,
+        "us_per_step_1thread": 1e6 * t_ceil1.best / steps,
         "ms_per_eval_batch64": per_batch[str(plan.big)]["ms_per_eval"],
         "ms_per_eval_batch1": per_batch["1"]["ms_per_eval"],
     }
@@ -349,6 +365,14 @@ def bench_end_to_end(problem: StandUpProblem, plan: Plan, seed: int) -> dict[str
         ga_opts["pop_size"] = 20
     runs: list[tuple[str, str, int, dict[str, Any], float]] = [
         ("slsqp_m6", "slsqp", plan.slsqp_max_evals, slsqp_opts, PAPER_FMINCON_S),
+        # supplementary: the same iterates (same gradients), line-search points evaluated alone
+        (
+            "slsqp_m6_lazy",
+            "slsqp",
+            plan.slsqp_max_evals,
+            {**slsqp_opts, "eager_gradient": False},
+            PAPER_FMINCON_S,
+        ),
         ("ga", "ga", plan.ga_evals, ga_opts, PAPER_GA_S),
     ]
     for key, solver, max_evals, opts, paper_s in runs:
@@ -371,7 +395,22 @@ def bench_end_to_end(problem: StandUpProblem, plan: Plan, seed: int) -> dict[str
             "paper_s": paper_s,
             "speedup_vs_paper": paper_s / wall,
             "x": [float(v) for v in res.x],
+            **_convergence(res.history.nfev, res.history.best_fun, res.history.time_s),
         }
+    return out
+
+
+def _convergence(nfev: NDArray[Any], best: FloatArray, t: FloatArray) -> dict[str, Any]:
+    """When the run first came within 1 % of its final cost, and its history."""
+    out: dict[str, Any] = {"nfev_to_1pct": None, "time_to_1pct_s": None}
+    if best.size and np.isfinite(best[-1]):
+        i = int(np.argmax(best <= best[-1] + 0.01 * abs(best[-1])))
+        out.update(nfev_to_1pct=int(nfev[i]), time_to_1pct_s=float(t[i]))
+    out["history"] = {
+        "nfev": [int(v) for v in nfev],
+        "best_fun": [float(v) for v in best],
+        "time_s": [float(v) for v in t],
+    }
     return out
 
 
@@ -469,7 +508,10 @@ def print_table(report: dict[str, Any]) -> None:
         (
             "ratio_to_ceiling",
             _fmt(report["ratio_to_ceiling"]),
-            f"non-rollout {100 * bd['non_rollout_fraction']:.1f} % of evaluate",
+            f"median {report['ratio_to_ceiling_median']:.3g}, CPU-time "
+            f"{report['ratio_to_ceiling_cpu']:.3g}; non-rollout parts "
+            f"{bd['controls_ms'] + bd['hand_force_ms'] + bd['terms_of_ms']:.1f} ms of "
+            f"{bd['evaluate_ms']:.0f}",
         )
     )
     nv = report["naive"]
@@ -486,7 +528,9 @@ def print_table(report: dict[str, Any]) -> None:
             (
                 f"{e['solver']} ({key})",
                 f"{_fmt(e['wall_s'])} s, J={e['fun']:.4g}",
-                f"nfev {e['nfev']}, nit {e['nit']}, paper {_fmt(e['paper_s'])} s",
+                f"nfev {e['nfev']}, nit {e['nit']}, within 1 % of J after "
+                f"{e['nfev_to_1pct']} evals / {_fmt(e['time_to_1pct_s'])} s; "
+                f"paper {_fmt(e['paper_s'])} s",
             )
         )
     sc = report.get("scaling", {})
