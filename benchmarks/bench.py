@@ -183,7 +183,7 @@ def default_demonstration(scene: TalosScene) -> tuple[JointTrajectory, str]:
     except ImportError:
         retarget = None
     if retarget is not None:
-        for name in ("default_demonstration", "load_default_demo", "default_demo", "load_demo"):
+        for name in ("demo_trajectory", "default_demonstration", "load_demo"):
             loader = getattr(retarget, name, None)
             if not callable(loader):
                 continue
@@ -192,6 +192,8 @@ def default_demonstration(scene: TalosScene) -> tuple[JointTrajectory, str]:
             except Exception as exc:  # a loader of another signature or a missing file
                 log.warning("talos_sts.retarget.%s(scene) failed (%s); trying on", name, exc)
                 continue
+            if isinstance(traj, tuple) and traj:  # (trajectory, human angles, ...)
+                traj = traj[0]
             if isinstance(traj, JointTrajectory):
                 return traj, f"talos_sts.retarget.{name}"
     return builtin_standup(scene), "builtin_standup (no retargeted demonstration available)"
