@@ -64,3 +64,10 @@ def test_each_solver_lowers_j_below_the_initial_guess_on_the_real_problem(proble
     j0 = problem.evaluate(problem.x0[None]).fun[0]
     assert res.fun < j0
     assert sum(res.terms.values()) == pytest.approx(res.fun, rel=1e-9)
+
+
+def test_a_points_pull_does_not_depend_on_its_batch(problem):
+    rng = np.random.default_rng(0)
+    X = rng.uniform(0, 200, size=(9, 4))
+    alone = problem.hand_force(X[3:4])
+    assert np.array_equal(problem.hand_force(X)[3:4], alone)

@@ -116,10 +116,15 @@ class StandUpProblem(BatchProblem):
         X = np.atleast_2d(np.asarray(X, dtype=float))
         m = self.config.m
         if self.config.per_hand:
-            f = np.stack([X[:, :m] @ self.phi.T, X[:, m:] @ self.phi.T], axis=-1)
+            f = np.stack([self._profile(X[:, :m]), self._profile(X[:, m:])], axis=-1)
         else:
-            f = np.repeat((X @ self.phi.T)[..., None], 2, axis=-1)
+            f = np.repeat(self._profile(X)[..., None], 2, axis=-1)
         return np.clip(f, 0.0, self.scene.config.hand_force_max)
+
+    def _profile(self, W: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Φ(x) w for weights (n, m) -> (n, T). einsum, not BLAS matmul: a point's pull must not
+        depend on the batch it is evaluated in (matmul rounds differently by batch size)."""
+        return np.einsum("nm,tm->nt", W, self.phi)
 
     def simulate(self, X: NDArray[np.float64]) -> RolloutResult:
         return self.sim.rollout(self.targets, self.hand_force(X), self._initial_state)
