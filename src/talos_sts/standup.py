@@ -32,7 +32,7 @@ from talos_sts.rbf import RBFBasis
 from talos_sts.scene import SIDES, TalosScene
 from talos_sts.sim import RolloutResult, Simulator
 from talos_sts.trajectory import JointTrajectory
-from talos_sts.verdict import foot_motion, foot_pitch, tilt_deg
+from talos_sts.verdict import foot_pitch, measure
 
 log = logging.getLogger(__name__)
 
@@ -141,12 +141,7 @@ class StandUpProblem(BatchProblem):
 
     def margin(self, result: RolloutResult) -> NDArray[np.float64]:
         """Stand-up success margin (n,), >= 0 when head, tilt and feet criteria hold."""
-        sc, sd = self.scene, result.sensordata
-        err = np.abs(sc.sensor(sd, "head_pos")[:, -1, 2] - sc.standing_head_height)
-        tilt = tilt_deg(sc.sensor(sd, "base_quat")[:, -1])
-        lift, slip = foot_motion(sc, sd)
-        slack = np.column_stack([1 - err / 0.05, 1 - tilt / 15.0, 1 - lift / 0.01, 1 - slip / 0.02])
-        return np.clip(slack.min(axis=1), -10.0, 1.0)
+        return measure(self.scene, result.sensordata).margin
 
     def evaluate(self, X: NDArray[np.float64]) -> Evaluation:
         X = np.atleast_2d(np.asarray(X, dtype=float))

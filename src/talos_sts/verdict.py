@@ -93,6 +93,38 @@ def foot_motion(
     return lift, slip
 
 
+@dataclass(frozen=True)
+class StandMeasures:
+    """The continuous stand-up measures of a batch, each (N,), and their margin."""
+
+    head_z: NDArray[np.float64]  # [m] final head height
+    head_error: NDArray[np.float64]  # [m] head_z - standing head height
+    tilt_deg: NDArray[np.float64]  # final base tilt
+    lift: NDArray[np.float64]  # [m] worst sole-edge lift while bearing weight
+    slip: NDArray[np.float64]  # [m] worst sole slip while bearing weight
+    margin: NDArray[np.float64]  # min of normalised slacks, clipped to [-10, 1]; >= 0: all hold
+
+
+def measure(
+    scene: TalosScene, sensordata: NDArray[np.float64], criteria: StandCriteria | None = None
+) -> StandMeasures:
+    """Head, tilt and feet measures of rollouts (N, T, nsensordata), vectorised (no contacts)."""
+    c = criteria or StandCriteria()
+    head_z = scene.sensor(sensordata, "head_pos")[:, -1, 2]
+    err = head_z - scene.standing_head_height
+    tilt = tilt_deg(scene.sensor(sensordata, "base_quat")[:, -1])
+    lift, slip = foot_motion(scene, sensordata)
+    slack = np.column_stack(
+        [
+            1 - np.abs(err) / c.head_tolerance,
+            1 - tilt / c.max_tilt_deg,
+            1 - lift / c.max_foot_lift,
+            1 - slip / c.max_foot_slip,
+        ]
+    )
+    return StandMeasures(head_z, err, tilt, lift, slip, np.clip(slack.min(axis=1), -10.0, 1.0))
+
+
 def judge(
     scene: TalosScene,
     result: RolloutResult,
@@ -102,24 +134,13 @@ def judge(
 ) -> list[StandVerdict]:
     """One verdict per rollout of ``result``. Contacts are checked every ``contact_every_s``."""
     c = criteria or StandCriteria()
-    sd = result.sensordata
-    head_z = scene.sensor(sd, "head_pos")[:, -1, 2]
-    err = head_z - scene.standing_head_height
-    tilt = tilt_deg(scene.sensor(sd, "base_quat")[:, -1])
-    lift, slip = foot_motion(scene, sd)
+    ms = measure(scene, result.sensordata, c)
+    head_z, err, tilt, lift, slip = ms.head_z, ms.head_error, ms.tilt_deg, ms.lift, ms.slip
     stride = max(1, round(contact_every_s / scene.model.opt.timestep))
     sim = sim or Simulator(scene, nthread=1)
     out = []
     for i in range(result.n):
         other = bool(sim.other_floor_contacts(result.qpos[i, ::stride]).any())
-        slack = np.array(
-            [
-                1 - abs(err[i]) / c.head_tolerance,
-                1 - tilt[i] / c.max_tilt_deg,
-                1 - lift[i] / c.max_foot_lift,
-                1 - slip[i] / c.max_foot_slip,
-            ]
-        )
         reasons = []
         if abs(err[i]) > c.head_tolerance:
             reasons.append(f"final head {head_z[i]:.3f} m is {err[i]:+.3f} m from standing")
@@ -143,7 +164,7 @@ def judge(
                 max_foot_lift=float(lift[i]),
                 max_foot_slip=float(slip[i]),
                 other_floor_contact=other,
-                margin=float(np.clip(slack.min(), -10.0, 1.0)),
+                margin=float(ms.margin[i]),
                 reasons=reasons,
             )
         )
