@@ -250,7 +250,7 @@ def test_options_may_be_a_mapping_and_unknown_keys_are_rejected() -> None:
     [
         ({"seed": -1}, "seed"),
         ({"max_evals": 0}, "max_evals"),
-        ({"max_evals": 2}, "smaller than the first batch"),
+        ({"max_evals": 2, "options": {"eager_gradient": True}}, "smaller than the first batch"),
         ({"resume": True}, "needs a checkpoint"),
     ],
 )

@@ -38,22 +38,29 @@ def _problem(fun: Any, dim: int = 3, **kw: Any) -> FunctionProblem:
     return FunctionProblem(fun, lower=[-2.0] * dim, upper=[2.0] * dim, x0=x0, **kw)
 
 
-def test_point_and_its_forward_neighbours_are_one_batch() -> None:
+EAGER = SLSQPOptions(eager_gradient=True)
+
+
+def test_eager_mode_evaluates_each_point_and_its_forward_neighbours_as_one_batch() -> None:
     spy = Spy(rosenbrock)
-    r = minimize(_problem(spy, dim=4), "slsqp")
+    r = minimize(_problem(spy, dim=4), "slsqp", options=EAGER)
     assert set(spy.sizes) == {5}  # dim + 1, never a lone point or a lone neighbour
     assert r.nfev == 5 * len(spy.sizes)
 
 
 def test_central_differences_use_batches_of_two_dim_plus_one() -> None:
     spy = Spy(rosenbrock)
-    minimize(_problem(spy, dim=3), "slsqp", options=SLSQPOptions(fd_scheme="central"))
+    minimize(
+        _problem(spy, dim=3),
+        "slsqp",
+        options=SLSQPOptions(fd_scheme="central", eager_gradient=True),
+    )
     assert set(spy.sizes) == {7}
 
 
-def test_lazy_mode_evaluates_points_alone_and_neighbours_together() -> None:
+def test_lazy_mode_by_default_evaluates_points_alone_and_neighbours_together() -> None:
     spy = Spy(rosenbrock)
-    minimize(_problem(spy, dim=3), "slsqp", options=SLSQPOptions(eager_gradient=False))
+    minimize(_problem(spy, dim=3), "slsqp")
     assert set(spy.sizes) == {1, 3}
     # every neighbour batch follows the evaluation of its own point
     for i, size in enumerate(spy.sizes):
@@ -126,7 +133,7 @@ def test_steps_point_into_the_box_at_the_upper_bound() -> None:
 def test_a_non_finite_neighbour_is_replaced_by_the_mirrored_point() -> None:
     spy = Spy(lambda X: np.where(X[:, 1] > 1.0, np.nan, sphere(X)))
     p = FunctionProblem(spy, lower=[-2, -2], upper=[2, 2], x0=[0.8, 1.0])
-    r = minimize(p, "slsqp")
+    r = minimize(p, "slsqp", options=EAGER)
     assert spy.sizes[:2] == [3, 1]  # x0 with neighbours, then the mirrored x1 neighbour
     np.testing.assert_allclose(spy.batches[1][0], [0.8, 1.0 - 4e-3])
     assert np.linalg.norm(r.x) < 1e-2
@@ -135,7 +142,7 @@ def test_a_non_finite_neighbour_is_replaced_by_the_mirrored_point() -> None:
 
 def test_max_evals_stops_cleanly_with_the_best_point() -> None:
     spy = Spy(rosenbrock)
-    r = minimize(_problem(spy, dim=2), "slsqp", max_evals=31)
+    r = minimize(_problem(spy, dim=2), "slsqp", max_evals=31, options=EAGER)
     assert r.nfev == 30 <= 31  # ten batches of three; the eleventh would exceed the budget
     assert not r.success and "max_evals=31 reached" in r.message
     f = np.concatenate([rosenbrock(b) for b in spy.batches])
@@ -166,6 +173,7 @@ def test_seed_is_recorded_and_checkpoints_are_ignored(
         {"fd_scheme": "backward"},
         {"ftol": 0.0},
         {"eager_gradient": 1},
+        {"scaled": "yes"},
     ],
 )
 def test_invalid_options_are_config_errors(kwargs: dict[str, Any]) -> None:
@@ -181,3 +189,43 @@ def test_problem_returning_an_evaluation_keeps_its_terms() -> None:
     r = minimize(_problem(fun), "slsqp")
     assert set(r.terms) == {"head", "feet"}
     assert r.terms["head"] == pytest.approx(r.fun)
+
+
+def test_scaled_slsqp_takes_the_same_steps_whatever_the_units_of_cost_and_variables() -> None:
+    # The same Rosenbrock with weights in other units (x100) and a cost in other units (x1e4):
+    # scaled, SLSQP's iterates map onto each other; unscaled, the units change its path.
+    small = _problem(rosenbrock, dim=3)
+    big = FunctionProblem(
+        lambda X: 1e4 * rosenbrock(X / 100.0),
+        lower=[-200.0] * 3,
+        upper=[200.0] * 3,
+        x0=small.x0 * 100,
+    )
+    a, b = minimize(small, "slsqp"), minimize(big, "slsqp")
+    assert a.nfev == b.nfev
+    np.testing.assert_allclose(b.x / 100.0, a.x, atol=1e-6)
+    assert b.fun == pytest.approx(1e4 * a.fun, rel=1e-6, abs=1e-9)
+    off = minimize(big, "slsqp", options={"scaled": False})
+    assert off.nfev != b.nfev
+
+
+def test_scaled_slsqp_respects_linear_constraints_and_bounds_in_original_units() -> None:
+    # min sum (x - 3)^2 on [1, 5]^2 with x0 + x1 <= 4: the optimum is (2, 2).
+    p = FunctionProblem(
+        lambda X: np.sum((X - 3.0) ** 2, axis=1),
+        lower=[1.0, 1.0],
+        upper=[5.0, 5.0],
+        x0=[1.0, 1.0],
+        A_ub=[[1.0, 1.0]],
+        b_ub=[4.0],
+    )
+    r = minimize(p, "slsqp", options={"fd_step": 1e-6})
+    np.testing.assert_allclose(r.x, [2.0, 2.0], atol=1e-4)
+
+
+def test_scaled_slsqp_does_not_evaluate_the_initial_point_twice() -> None:
+    spy = Spy(sphere)
+    minimize(_problem(spy, x0=[0.3, -0.7, 1.1]), "slsqp")
+    rows = np.vstack(spy.batches)
+    assert np.array_equal(rows[0], [0.3, -0.7, 1.1])  # exactly the user's x0 ...
+    assert np.sum(np.all(np.abs(rows - rows[0]) < 1e-12, axis=1)) == 1  # ... and only once

@@ -75,3 +75,24 @@ def test_an_exploding_rollout_is_flagged_not_raised(scene, sim):
     assert r.diverged[0]
     with pytest.raises(SimulationError, match="diverged"):
         check_finite(r)
+
+
+def test_sparse_jacobians_chosen_for_speed_simulate_the_same_stand_up_as_dense(scene, sim):
+    import copy
+    import dataclasses
+
+    import mujoco
+
+    from talos_sts.trajectory import builtin_standup
+
+    assert scene.model.opt.jacobian == mujoco.mjtJacobian.mjJAC_SPARSE
+    dense_model = copy.deepcopy(scene.model)
+    dense_model.opt.jacobian = mujoco.mjtJacobian.mjJAC_DENSE
+    dense_scene = dataclasses.replace(scene, model=dense_model)
+    steps = 600  # 1.2 s: seat-off, where the contacts change
+    targets = builtin_standup(scene).targets_at(scene, np.arange(1, steps + 1) * 0.002)
+    force = np.stack([np.full((steps, 2), f) for f in (0.0, 100.0)])
+    with Simulator(dense_scene, nthread=1) as dense:
+        ref = dense.rollout(targets, force)
+    got = sim.rollout(targets, force)
+    np.testing.assert_allclose(got.qpos, ref.qpos, rtol=0, atol=1e-8)

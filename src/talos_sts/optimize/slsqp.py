@@ -5,19 +5,28 @@ inequality constraints, as used in the paper (§2.2). The cost of a simulated st
 analytic gradient, so gradients are finite differences, evaluated so that a batched simulator can
 run them in parallel:
 
-* **eager** (default): every new point ``x`` is evaluated together with its perturbed neighbours
-  as ONE batch (``dim + 1`` rows for forward differences); the cost, the gradient, the constraint
-  values and the constraint Jacobian at ``x`` all come from that batch and are cached, so SLSQP's
-  separate calls for ``fun``, ``jac`` and the constraints at the same ``x`` do not evaluate
-  again. Line-search trial points get their gradient too, which is wasted only when a trial point
-  is rejected; with parallel rollouts that is nearly free.
-* **lazy** (``eager_gradient=False``): ``fun(x)`` evaluates ``x`` alone; the gradient at ``x``
-  evaluates its neighbours as one batch. Fewer evaluations, twice the batches; better for a
-  serial problem.
+* **lazy** (default): ``fun(x)`` evaluates ``x`` alone; the gradient at ``x`` evaluates its
+  ``dim`` neighbours as one batch. SLSQP's line search on a simulated stand-up tries several
+  points per iteration, most of which never need a gradient, so on a few cores this is the
+  fastest (on 2 cores, m = 6: 8.9 s against 27.6 s eager, to a similar optimum; see
+  ``benchmarks/``).
+* **eager** (``eager_gradient=True``): every new point ``x`` is evaluated together with its
+  perturbed neighbours as ONE batch (``dim + 1`` rows for forward differences); the cost, the
+  gradient, the constraint values and the constraint Jacobian at ``x`` all come from that batch
+  and are cached, so SLSQP's separate calls for ``fun``, ``jac`` and the constraints at the same
+  ``x`` do not evaluate again. Rejected line-search points waste their neighbours, which costs
+  nothing only when ``dim + 1`` rollouts run in the time of one (``dim + 1`` cores or a GPU).
 
 Schemes: ``"forward"`` (default, as ``fmincon``): ``(f(x + h_i e_i) - f(x)) / h_i``, error
 ``O(h)``. ``"central"``: ``(f(x + h_i e_i) - f(x - h_i e_i)) / (2 h_i)``, ``2 dim + 1`` rows,
 error ``O(h²)``, so a larger step (less sensitive to noise) stays accurate.
+
+Scaling (``scaled=True``, default): SLSQP works in unit-box coordinates
+``u = (x - lower) / (upper - lower)`` on the cost divided by ``|f(x0)|``. SciPy's ``ftol`` is
+absolute and its BFGS starts from the identity, so on a cost of 1e4 over weights of 0-300 N the
+unscaled first steps are hundreds of newtons too long (the line search then spends many
+evaluations cutting them back) and ``ftol=1e-6`` asks for a precision of 1e-10 of the cost.
+Scaled, ``ftol`` is relative to ``|f(x0)|`` and the first step is of the order of the box.
 
 Step: ``h_i = fd_step * (upper_i - lower_i)``. The default ``fd_step = 1e-3`` (0.1 % of the
 range, e.g. 0.5 N on a 0-500 N weight) is far above float round-off yet small against the
@@ -73,18 +82,22 @@ class SLSQPOptions(SolverOptions):
     Attributes:
         fd_step: finite-difference step as a fraction of each variable's range, in (0, 0.25].
         fd_scheme: ``"forward"`` (``dim`` extra points) or ``"central"`` (``2 dim``).
-        ftol: SLSQP's precision goal on the cost (SciPy ``ftol``, absolute), > 0.
+        ftol: SLSQP's precision goal on the cost (SciPy ``ftol``), > 0: relative to
+            ``|f(x0)|`` when ``scaled``, absolute otherwise.
         maxiter: maximum SLSQP iterations, >= 1.
         eager_gradient: evaluate each new point with its finite-difference neighbours as one
-            batch (``True``), or the point alone and the neighbours only when the gradient is
-            needed (``False``).
+            batch (``True``: for many cores), or the point alone and the neighbours only when
+            the gradient is needed (``False``).
+        scaled: optimise in unit-box coordinates on the cost divided by ``|f(x0)|`` (see the
+            module docstring); ``False`` hands SciPy the problem as it is.
     """
 
     fd_step: float = 1e-3
     fd_scheme: str = "forward"
     ftol: float = 1e-6
     maxiter: int = 100
-    eager_gradient: bool = True
+    eager_gradient: bool = False
+    scaled: bool = True
 
     def __post_init__(self) -> None:
         _check_float("SLSQPOptions.fd_step", self.fd_step, low=0.0, high=0.25)
@@ -95,10 +108,11 @@ class SLSQPOptions(SolverOptions):
             )
         _check_float("SLSQPOptions.ftol", self.ftol, low=0.0)
         _check_int("SLSQPOptions.maxiter", self.maxiter, 1)
-        if not isinstance(self.eager_gradient, bool):
-            raise ConfigError(
-                f"SLSQPOptions.eager_gradient must be True or False, got {self.eager_gradient!r}"
-            )
+        for name in ("eager_gradient", "scaled"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(
+                    f"SLSQPOptions.{name} must be True or False, got {getattr(self, name)!r}"
+                )
 
 
 @dataclass
@@ -302,13 +316,36 @@ class SLSQPSolver(Solver):
         spec = recorder.spec
         fd = _FiniteDifferences(recorder, spec, opts)
 
+        # x = lo + sx * u and SciPy sees fs * f: identity maps unless scaled.
+        lo = spec.lower if opts.scaled else np.zeros(spec.dim)
+        sx = spec.span if opts.scaled else np.ones(spec.dim)
+
+        u0 = (spec.x0 - lo) / sx
+
+        def x_of(u: FloatArray) -> FloatArray:
+            u = np.asarray(u, dtype=np.float64)
+            # lo + sx * u0 may miss x0 by an ulp: the user's x0 itself is evaluated, once.
+            return spec.x0.copy() if np.array_equal(u, u0) else lo + sx * u
+
+        fs = 1.0
+        if opts.scaled:
+            p0 = fd.point(x_of(u0), need_grad=opts.eager_gradient)  # SciPy's first point: cached
+            if not p0.bad and np.isfinite(p0.fun) and p0.fun != 0.0:
+                fs = 1.0 / abs(p0.fun)
+
         constraints: list[dict[str, Any]] = []
         if spec.n_linear:
-            A, b = spec.A_ub, spec.b_ub
-            # SciPy 'ineq' means g(x) >= 0: A x <= b  <=>  b - A x >= 0, Jacobian -A.
-            constraints.append({"type": "ineq", "fun": lambda x: b - A @ x, "jac": lambda x: -A})
+            # SciPy 'ineq' means g(u) >= 0: A x <= b  <=>  (b - A lo) - (A sx) u >= 0.
+            A, b = spec.A_ub * sx[None, :], spec.b_ub - spec.A_ub @ lo
+            constraints.append({"type": "ineq", "fun": lambda u: b - A @ u, "jac": lambda u: -A})
         if spec.n_constraints:
-            constraints.append({"type": "ineq", "fun": fd.cons, "jac": fd.cons_jac})
+            constraints.append(
+                {
+                    "type": "ineq",
+                    "fun": lambda u: fd.cons(x_of(u)),
+                    "jac": lambda u: fd.cons_jac(x_of(u)) * sx[None, :],
+                }
+            )
 
         def on_iteration(intermediate_result: Any) -> None:
             # Called once per major iteration: the counter labels the next batches.
@@ -316,11 +353,11 @@ class SLSQPSolver(Solver):
             recorder.nit = fd.iteration
 
         res = scipy_minimize(
-            fd.fun,
-            spec.x0.copy(),
+            lambda u: fs * fd.fun(x_of(u)),
+            u0,
             method="SLSQP",
-            jac=fd.jac,
-            bounds=Bounds(spec.lower, spec.upper),
+            jac=lambda u: fs * sx * fd.jac(x_of(u)),
+            bounds=Bounds((spec.lower - lo) / sx, (spec.upper - lo) / sx),
             constraints=constraints,
             callback=on_iteration,
             options={"maxiter": opts.maxiter, "ftol": opts.ftol, "disp": False},
