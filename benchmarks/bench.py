@@ -367,12 +367,12 @@ def bench_end_to_end(problem: StandUpProblem, plan: Plan, seed: int) -> dict[str
         ga_opts["pop_size"] = 20
     runs: list[tuple[str, str, int, dict[str, Any], float]] = [
         ("slsqp_m6", "slsqp", plan.slsqp_max_evals, slsqp_opts, PAPER_FMINCON_S),
-        # supplementary: the same iterates (same gradients), line-search points evaluated alone
+        # supplementary: every line-search point evaluated with its gradient neighbours
         (
-            "slsqp_m6_lazy",
+            "slsqp_m6_eager",
             "slsqp",
             plan.slsqp_max_evals,
-            {**slsqp_opts, "eager_gradient": False},
+            {**slsqp_opts, "eager_gradient": True},
             PAPER_FMINCON_S,
         ),
         ("ga", "ga", plan.ga_evals, ga_opts, PAPER_GA_S),

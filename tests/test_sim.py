@@ -90,7 +90,8 @@ def test_sparse_jacobians_chosen_for_speed_simulate_the_same_stand_up_as_dense(s
     dense_model.opt.jacobian = mujoco.mjtJacobian.mjJAC_DENSE
     dense_scene = dataclasses.replace(scene, model=dense_model)
     steps = 600  # 1.2 s: seat-off, where the contacts change
-    targets = builtin_standup(scene).targets_at(scene, np.arange(1, steps + 1) * 0.002)
+    times = np.arange(1, steps + 1, dtype=np.float64) * 0.002
+    targets = builtin_standup(scene).targets_at(scene, times)
     force = np.stack([np.full((steps, 2), f) for f in (0.0, 100.0)])
     with Simulator(dense_scene, nthread=1) as dense:
         ref = dense.rollout(targets, force)

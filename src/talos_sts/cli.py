@@ -4,10 +4,11 @@
     talos-sts simulate [--trajectory FILE|builtin] [--force-csv FILE] --out DIR
     talos-sts retarget FILE|demo [--format ...] [--markers MAP.toml] [--cycle N] --out DIR
     talos-sts optimize [--motion FILE|demo|builtin] --solver slsqp|ga|cmaes --rbf M --out DIR
-    talos-sts demo [--out DIR] [--quick]
+    talos-sts demo [--out DIR] [--quick] [--seed N] [--no-render]
 
-``--config FILE`` (TOML/JSON, sections ``scene`` and ``problem``) and ``--set SECTION.FIELD=VALUE``
-override any configuration field, e.g. ``--set scene.seat_height=0.32``.
+``--config FILE`` (TOML/JSON, sections ``scene``, ``problem`` and, for ``optimize``, ``solver``)
+and ``--set SECTION.FIELD=VALUE`` override any configuration field, e.g.
+``--set scene.seat_height=0.32`` or ``--set solver.pop_size=100``.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from talos_sts.scene import SceneConfig, TalosScene, build_scene
 from talos_sts.standup import StandUpConfig
 from talos_sts.trajectory import JointTrajectory
 
-SECTIONS = ("scene", "problem")
+SECTIONS = ("scene", "problem", "solver")
 SOLVER_NAMES = ("slsqp", "ga", "cmaes")
 
 EPILOG = """examples:
@@ -42,14 +43,19 @@ EPILOG = """examples:
 
 
 def _common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--config", type=Path, help="TOML/JSON file with [scene] and [problem] tables")
+    p.add_argument(
+        "--config",
+        type=Path,
+        help="TOML/JSON file with [scene], [problem] (and for optimize [solver]) tables",
+    )
     p.add_argument(
         "--set",
         dest="overrides",
         action="append",
         default=[],
         metavar="SECTION.FIELD=VALUE",
-        help="override one config field, e.g. scene.seat_height=0.32 or problem.k.head=2",
+        help="override one config field, e.g. scene.seat_height=0.32, problem.k.head=2 or "
+        "solver.pop_size=100 (solver options: SLSQPOptions, GAOptions, CMAESOptions)",
     )
     p.add_argument("-v", "--verbose", action="store_true", help="log details to stderr")
 
@@ -112,20 +118,37 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="the paper end to end: retarget, optimise x4, figures, report")
     p.add_argument("--out", type=Path, default=Path("results/demo"), help="output folder")
     p.add_argument("--quick", action="store_true", help="small budgets (under 2 minutes)")
+    p.add_argument("--seed", type=int, default=0, help="random seed of the GA and CMA-ES runs")
+    p.add_argument(
+        "--no-render", action="store_true", help="skip the renders and videos (faster; no GPU)"
+    )
     _common(p)
     return parser
 
 
-def _configs(args: argparse.Namespace) -> tuple[SceneConfig, dict[str, Any]]:
+def _sections(args: argparse.Namespace) -> dict[str, Any]:
+    """The config file's sections with the ``--set`` overrides merged in."""
     data: dict[str, Any] = {}
     if args.config:
         data = load_sections(args.config)
         unknown = set(data) - set(SECTIONS)
         if unknown:
             raise ConfigError(
-                f"unknown config section(s) {', '.join(sorted(unknown))}; choose scene, problem"
+                f"unknown config section(s) {', '.join(sorted(unknown))}; "
+                f"choose {', '.join(SECTIONS)}"
             )
-    data = merge(data, parse_overrides(args.overrides, SECTIONS))
+    return merge(data, parse_overrides(args.overrides, SECTIONS))
+
+
+def _configs(
+    args: argparse.Namespace, solver_section: bool = False
+) -> tuple[SceneConfig, dict[str, Any]]:
+    data = _sections(args)
+    if data.get("solver") and not solver_section:
+        raise ConfigError(
+            f"talos-sts {args.command} runs no single solver: the [solver] section applies to "
+            "'talos-sts optimize' only"
+        )
     return from_dict(SceneConfig, data.get("scene", {})), dict(data.get("problem", {}))
 
 
@@ -262,7 +285,8 @@ def cmd_optimize(args: argparse.Namespace) -> int:
 
     if args.solver not in SOLVER_NAMES:
         raise ConfigError(f"unknown solver {args.solver!r}; choose {', '.join(SOLVER_NAMES)}")
-    scene_cfg, problem_data = _configs(args)
+    scene_cfg, problem_data = _configs(args, solver_section=True)
+    solver_options = dict(_sections(args).get("solver", {}))
     problem_data.setdefault("m", args.rbf)
     if args.peak_force is not None:
         problem_data["peak_force_limit"] = args.peak_force
@@ -285,6 +309,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         args.solver,
         seed=args.seed,
         max_evals=args.max_evals,
+        options=solver_options,
         checkpoint=out / "checkpoint.pkl" if args.solver != "slsqp" else None,
         resume=args.resume,
         callback=_progress(),
@@ -309,13 +334,22 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from talos_sts.demo import run_demo
 
     scene_cfg, problem_data = _configs(args)
-    if scene_cfg != SceneConfig() or problem_data:
-        logging.getLogger(__name__).info("demo uses its documented default scenario")
+    if "m" in problem_data:
+        raise ConfigError("demo runs m = 6 and m = 20 itself; drop problem.m (use optimize)")
+    problem_cfg = from_dict(StandUpConfig, problem_data)
 
     def progress(msg: str) -> None:
         print(msg, file=sys.stderr, flush=True)
 
-    summary = run_demo(args.out, quick=args.quick, progress=progress)
+    summary = run_demo(
+        args.out,
+        quick=args.quick,
+        progress=progress,
+        seed=args.seed,
+        render=False if args.no_render else None,
+        scene_config=scene_cfg,
+        problem_config=problem_cfg,
+    )
     print(f"report: {args.out / 'index.html'}")
     runs = summary.get("runs", [])
     for run in runs if isinstance(runs, list) else []:

@@ -35,6 +35,7 @@ interrupted between its two renames is undone by the next run.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import datetime as _dt
 import importlib.metadata
 import io
@@ -60,7 +61,7 @@ from talos_sts.errors import ConfigError, RenderError
 from talos_sts.optimize import Progress
 from talos_sts.runs import RunOutcome, atomic_write_text, optimize_standup, write_run
 from talos_sts.sagittal import SAGITTAL_ANGLES
-from talos_sts.scene import TalosScene, build_scene
+from talos_sts.scene import SceneConfig, TalosScene, build_scene
 from talos_sts.sim import Simulator
 from talos_sts.standup import StandUpConfig, StandUpProblem
 from talos_sts.trajectory import JointTrajectory, builtin_standup
@@ -532,6 +533,8 @@ def run_demo(
     budget: DemoBudget | None = None,
     seed: int = 0,
     render: bool | None = None,
+    scene_config: SceneConfig | None = None,
+    problem_config: StandUpConfig | None = None,
 ) -> dict[str, Any]:
     """Run the whole demo and write its results to ``out_dir`` (replaced atomically).
 
@@ -546,6 +549,9 @@ def run_demo(
         seed: random seed of every run (GA, CMA-ES).
         render: ``False`` skips the renders and videos (the report says so); ``None`` renders
             when :func:`talos_sts.render.rendering_available` says it can.
+        scene_config: the scene (default ``SceneConfig()``).
+        problem_config: the problem of every run, its ``m`` replaced by each run's (default
+            ``StandUpConfig()``).
 
     Returns:
         The summary (the content of ``summary.json``).
@@ -563,7 +569,8 @@ def run_demo(
     _tidy_siblings(out_dir)
     tmp = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f"{_tmp_prefix(out_dir)}{os.getpid()}-"))
     try:
-        summary = _build(tmp, b, quick, seed, render, say, t_start)
+        configs = (scene_config or SceneConfig(), problem_config or StandUpConfig())
+        summary = _build(tmp, b, quick, seed, render, configs, say, t_start)
         _open_permissions(tmp)
         _swap_in(tmp, out_dir)
     except BaseException:
@@ -579,13 +586,15 @@ def _build(
     quick: bool,
     seed: int,
     render: bool | None,
+    configs: tuple[SceneConfig, StandUpConfig],
     say: ProgressFn,
     t_start: float,
 ) -> dict[str, Any]:
     from talos_sts.plots import plot_angles, plot_convergence, plot_force_profiles
 
+    scene_config, problem_config = configs
     say("building the TALOS scene")
-    scene = build_scene()
+    scene = build_scene(scene_config)
     say("retargeting the demonstration")
     trajectory, human, note = load_demo_trajectory(scene)
 
@@ -594,7 +603,8 @@ def _build(
 
     def problem_for(m: int) -> StandUpProblem:
         if m not in problems:
-            problems[m] = StandUpProblem(scene, trajectory, StandUpConfig(m=m), sim=sim)
+            cfg = dataclasses.replace(problem_config, m=m)
+            problems[m] = StandUpProblem(scene, trajectory, cfg, sim=sim)
         return problems[m]
 
     try:
@@ -625,7 +635,7 @@ def _build(
             outcome = optimize_standup(
                 scene,
                 trajectory,
-                StandUpConfig(m=spec.m),
+                problem_for(spec.m).config,
                 spec.solver,
                 seed=seed,
                 max_evals=spec.max_evals,
@@ -701,6 +711,8 @@ def _build(
             "motion_s": best_out.problem.motion_s,
             "settle_s": best_out.problem.config.settle_s,
             "upper_N": best_out.problem.config.upper,
+            "scene_config": dataclasses.asdict(scene_config),
+            "problem_config": dataclasses.asdict(problem_config),
         },
         "baseline": baseline,
         "runs": run_rows,

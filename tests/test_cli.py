@@ -1,0 +1,107 @@
+"""The command line, run in-process through ``main(argv)`` on real rollouts with small budgets."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from talos_sts.cli import build_parser, main
+
+
+def test_every_subcommand_has_help_that_names_its_options(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    for command, option in [
+        ("model-info", "--export-mjcf"),
+        ("simulate", "--force-csv"),
+        ("retarget", "--markers"),
+        ("optimize", "--solver"),
+        ("demo", "--no-render"),
+    ]:
+        with pytest.raises(SystemExit) as exc:
+            main([command, "--help"])
+        assert exc.value.code == 0
+        assert option in capsys.readouterr().out, command
+
+
+def test_top_level_help_teaches_with_examples(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    text = capsys.readouterr().out
+    assert "examples:" in text and "talos-sts optimize --motion demo" in text
+
+
+def test_model_info_json_reports_the_real_talos(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["model-info", "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["n_actuated_joints"] == 32
+    assert 85 < info["total_mass_kg"] < 95
+    assert info["timestep_s"] == 0.002
+
+
+def test_scene_overrides_reach_the_model(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["model-info", "--json", "--set", "scene.seat_height=0.4"]) == 0
+    assert json.loads(capsys.readouterr().out)["seat_height_m"] == 0.4
+
+
+def test_simulate_writes_sensors_trajectory_and_verdict(tmp_path: Path) -> None:
+    out = tmp_path / "sim"
+    assert main(["simulate", "--trajectory", "builtin", "--settle", "0", "--out", str(out)]) == 0
+    for name in ("sensors.csv", "sensors.npz", "trajectory.csv", "verdict.json"):
+        assert (out / name).stat().st_size > 0, name
+    verdict = json.loads((out / "verdict.json").read_text())
+    assert isinstance(verdict["stood"], bool)
+    header = (out / "sensors.csv").read_text().split("\n", 1)[0].split(",")
+    assert header[0] == "time" and "head_pos_2" in header
+
+
+def test_optimize_writes_its_files_and_takes_solver_options(tmp_path: Path) -> None:
+    out = tmp_path / "ga"
+    argv = ["optimize", "--motion", "builtin", "--solver", "ga", "--max-evals", "8"]
+    argv += ["--set", "solver.pop_size=4", "--set", "problem.settle_s=0.2", "--out", str(out)]
+    assert main(argv) == 0
+    for name in ("result.json", "force_profile.csv", "trajectory.csv", "sensors.npz"):
+        assert (out / name).stat().st_size > 0, name
+    data = json.loads((out / "result.json").read_text())
+    assert data["result"]["options"]["pop_size"] == 4
+    assert data["result"]["nfev"] <= 8
+    assert data["problem"]["settle_s"] == 0.2
+    force = np.loadtxt(out / "force_profile.csv", delimiter=",", skiprows=1)
+    assert force.shape[1] == 4 and np.all(force[:, 2:] >= 0)
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["optimize", "--solver", "bfgs"], "unknown solver 'bfgs'; choose slsqp, ga, cmaes"),
+        (["optimize", "--solver", "ga", "--set", "solver.popsize=4"], "pop_size"),
+        (["optimize", "--solver", "slsqp", "--rbf", "0"], "RBF count m must be >= 1"),
+        (["model-info", "--set", "seat_height=0.3"], "SECTION.FIELD=VALUE"),
+        (["model-info", "--set", "scene.seat_hight=0.3"], "seat_height"),
+        (["simulate", "--settle", "-1"], "--settle must be >= 0"),
+        (["demo", "--set", "problem.m=20"], "drop problem.m"),
+        (["demo", "--set", "solver.pop_size=20"], "'talos-sts optimize' only"),
+    ],
+)
+def test_bad_values_exit_2_with_a_message_that_says_how_to_fix_them(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], argv: list[str], message: str
+) -> None:
+    out = [] if argv[0] == "model-info" else ["--out", str(tmp_path / "out")]
+    assert main([*argv, *out]) == 2
+    err = capsys.readouterr().err
+    assert "error:" in err and message in err
+
+
+def test_a_missing_config_file_is_an_error_not_a_traceback(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["model-info", "--config", str(tmp_path / "nope.toml")]) == 2
+    assert "cannot read config" in capsys.readouterr().err
+
+
+def test_demo_takes_seed_and_no_render() -> None:
+    args = build_parser().parse_args(["demo", "--seed", "3", "--no-render", "--quick"])
+    assert (args.seed, args.no_render, args.quick) == (3, True, True)
