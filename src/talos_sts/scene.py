@@ -495,7 +495,7 @@ def build_scene(config: SceneConfig | None = None) -> TalosScene:
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     # MuJoCo's "auto" picks dense Jacobians below 60 DoF, but TALOS's branchy tree (two legs,
     # two arms, head on a torso) makes them mostly zeros: sparse steps ~25 % faster in CPU time
-    # with results equal to 1e-11 m (benchmarks/README.md). Pyramidal cones or a looser solver
+    # with results equal to 1e-11 m (README, Performance). Pyramidal cones or a looser solver
     # tolerance were faster too but change outcomes, so they are not used.
     spec.option.jacobian = mujoco.mjtJacobian.mjJAC_SPARSE
     spec.body("base_link").add_freejoint(name="root")
