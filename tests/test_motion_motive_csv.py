@@ -288,7 +288,7 @@ def test_motive_csv_whose_position_columns_are_all_empty_is_rejected(tmp_path: P
     empty_rows = [[None if c[3] == "Position" else 0.0 for c in COLUMNS] for _ in ROWS]
     path = tmp_path / "nan.csv"
     path.write_text(motive_text(rows=empty_rows), encoding="utf-8")
-    with pytest.raises(MotionFileError, match="NaN only"):
+    with pytest.raises(MotionFileError, match="every point is empty"):
         read_motive_csv(path)
 
 

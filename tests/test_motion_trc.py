@@ -99,7 +99,7 @@ def test_trc_with_a_header_and_no_frames_reports_no_frames(tmp_path: Path) -> No
 
 def test_trc_whose_marker_columns_are_all_empty_is_rejected(tmp_path: Path) -> None:
     lines = TRC.splitlines()[:6] + [f"{k}\t{k / 60:.6f}\t\t\t\t\t\t" for k in range(1, 4)]
-    with pytest.raises(MotionFileError, match="NaN only"):
+    with pytest.raises(MotionFileError, match="every marker column is empty"):
         read_trc(write(tmp_path, "\n".join(lines) + "\n"))
 
 

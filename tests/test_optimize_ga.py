@@ -11,20 +11,9 @@ import pytest
 from talos_sts.errors import ConfigError
 from talos_sts.optimize import FunctionProblem, GAOptions, minimize
 from talos_sts.optimize.problem import rosenbrock, sphere
+from tests.spy import Spy
 
 FloatArray = npt.NDArray[np.float64]
-
-
-class Spy:
-    """A vectorised function that remembers the batches it was called with."""
-
-    def __init__(self, fun: Any) -> None:
-        self.fun = fun
-        self.batches: list[FloatArray] = []
-
-    def __call__(self, X: FloatArray) -> Any:
-        self.batches.append(X.copy())
-        return self.fun(X)
 
 
 def test_each_generation_is_one_batch_of_the_population() -> None:

@@ -13,24 +13,9 @@ from talos_sts.optimize import Evaluation, FunctionProblem, SLSQPOptions, minimi
 from talos_sts.optimize.base import Recorder
 from talos_sts.optimize.problem import check_problem, rosenbrock, sphere
 from talos_sts.optimize.slsqp import _FiniteDifferences
+from tests.spy import Spy
 
 FloatArray = npt.NDArray[np.float64]
-
-
-class Spy:
-    """A vectorised function that remembers the batches it was called with."""
-
-    def __init__(self, fun: Any) -> None:
-        self.fun = fun
-        self.batches: list[FloatArray] = []
-
-    def __call__(self, X: FloatArray) -> Any:
-        self.batches.append(X.copy())
-        return self.fun(X)
-
-    @property
-    def sizes(self) -> list[int]:
-        return [b.shape[0] for b in self.batches]
 
 
 def _problem(fun: Any, dim: int = 3, **kw: Any) -> FunctionProblem:

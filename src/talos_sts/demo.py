@@ -765,6 +765,20 @@ def _renders(
     cam = rd.DEFAULT_CAMERA
     assisted_q, assisted_t = _with_start(scene, best.rollout.qpos[0], t)
     unassisted_q, _ = _with_start(scene, unassisted_qpos, t)
+
+    def video(qpos: NDArray[np.float64], path: Path) -> object:
+        return rd.write_mp4(
+            scene.model,
+            qpos,
+            assisted_t,
+            path,
+            fps=b.video_fps,
+            width=b.video_size[0],
+            height=b.video_size[1],
+            camera=cam,
+            shadows=b.shadows,
+        )
+
     jobs: list[tuple[str, str, Callable[[Path], object]]] = [
         (
             "fig5_seated",
@@ -795,36 +809,8 @@ def _renders(
                 shadows=b.shadows,
             ),
         ),
-        (
-            "video_assisted",
-            "video: assisted stand-up",
-            lambda p: rd.write_mp4(
-                scene.model,
-                assisted_q,
-                assisted_t,
-                p,
-                fps=b.video_fps,
-                width=b.video_size[0],
-                height=b.video_size[1],
-                camera=cam,
-                shadows=b.shadows,
-            ),
-        ),
-        (
-            "video_unassisted",
-            "video: no pull",
-            lambda p: rd.write_mp4(
-                scene.model,
-                unassisted_q,
-                assisted_t,
-                p,
-                fps=b.video_fps,
-                width=b.video_size[0],
-                height=b.video_size[1],
-                camera=cam,
-                shadows=b.shadows,
-            ),
-        ),
+        ("video_assisted", "video: assisted stand-up", lambda p: video(assisted_q, p)),
+        ("video_unassisted", "video: no pull", lambda p: video(unassisted_q, p)),
     ]
     for key, what, job in jobs:
         say(what)

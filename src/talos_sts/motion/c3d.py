@@ -21,7 +21,7 @@ from typing import Any, Final
 import ezc3d
 import numpy as np
 
-from talos_sts.motion.types import Motion, length_scale, motion_file_error
+from talos_sts.motion.types import Motion, check_points_seen, length_scale, motion_file_error
 
 log = logging.getLogger(__name__)
 
@@ -171,15 +171,9 @@ def read_c3d(path: Path | str) -> Motion:
             "every point is a model output (angles, forces, moments...), none is a position",
             "Export the marker trajectories too",
         )
-    empty = [name for name, values in points.items() if not np.any(np.isfinite(values))]
-    if len(empty) == len(points):
-        raise motion_file_error(
-            path,
-            "every point is empty (residual < 0 or NaN in every frame)",
-            "Check that the trial was reconstructed and labeled before export",
-        )
-    for name in empty:
-        log.warning("%s: point %r has no valid sample", path, name)
+    check_points_seen(
+        path, points, "point", "Check that the trial was reconstructed and labeled before export"
+    )
 
     up_value = _param(point_group, "Y_SCREEN")
     up_axis = str(up_value[0]).strip().lower() if up_value else None

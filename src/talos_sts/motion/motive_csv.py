@@ -38,7 +38,13 @@ from typing import Final
 
 import numpy as np
 
-from talos_sts.motion.types import Motion, length_scale, motion_file_error
+from talos_sts.motion.types import (
+    Motion,
+    check_points_seen,
+    length_scale,
+    motion_file_error,
+    number_table,
+)
 
 log = logging.getLogger(__name__)
 
@@ -194,20 +200,13 @@ def read_motive_csv(path: Path | str, *, unlabeled: bool = False) -> Motion:
             "The export or the copy was cut short; export or copy the file again",
         )
 
-    table = np.full((len(data_rows), width), np.nan)
-    for r, row in enumerate(data_rows):
-        for column, text in enumerate(row[:width]):
-            text = text.strip()
-            if not text:
-                continue
-            try:
-                table[r, column] = float(text)
-            except ValueError:
-                raise motion_file_error(
-                    path,
-                    f"line {axis_row_index + 2 + r}, column {column + 1}: {text!r} is not a number",
-                    "Fix or remove that cell, or export the take again",
-                ) from None
+    table = number_table(
+        path,
+        data_rows,
+        width,
+        axis_row_index + 2,
+        "Fix or remove that cell, or export the take again",
+    )
     time = table[:, 1]
     if not np.all(np.isfinite(time)):
         bad = int(np.argmax(~np.isfinite(time)))
@@ -239,15 +238,9 @@ def read_motive_csv(path: Path | str, *, unlabeled: bool = False) -> Motion:
         points[keys[asset]] = table[:, [axes["X"], axes["Y"], axes["Z"]]] * scale
         kinds[keys[asset]] = _TYPE_KINDS[asset[0]]
 
-    empty = [name for name, xyz in points.items() if not np.any(np.isfinite(xyz))]
-    if len(empty) == len(points):
-        raise motion_file_error(
-            path,
-            "every position column is empty (NaN only): no point was ever seen",
-            "Check that the take was reconstructed and labeled before export",
-        )
-    for name in empty:
-        log.warning("%s: point %r has no data (all cells empty)", path, name)
+    check_points_seen(
+        path, points, "point", "Check that the take was reconstructed and labeled before export"
+    )
 
     space = fields.get("Coordinate Space", "Global")
     if space.lower() != "global":

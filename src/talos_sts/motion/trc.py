@@ -25,7 +25,13 @@ from typing import Final
 
 import numpy as np
 
-from talos_sts.motion.types import Motion, length_scale, motion_file_error
+from talos_sts.motion.types import (
+    Motion,
+    check_points_seen,
+    length_scale,
+    motion_file_error,
+    number_table,
+)
 
 log = logging.getLogger(__name__)
 
@@ -124,41 +130,24 @@ def read_trc(path: Path | str) -> Motion:
         )
     if len(rows) > n_frames:
         log.warning("%s: NumFrames is %d but %d frames follow", path, n_frames, len(rows))
-    table = np.full((len(rows), width), np.nan)
-    for r, line in enumerate(rows):
-        cells = line.rstrip("\r\n").split("\t") if "\t" in line else line.split()
-        if r == len(rows) - 1 and len(cells) < width and not text_ends_with_newline:
-            # Writers may drop empty trailing cells, but a short last row without its line
-            # end is a file cut in the middle of a frame.
-            raise motion_file_error(
-                path,
-                f"the file is truncated: the last row has {len(cells)} of {width} cells",
-                _FIX_EXPORT,
-            )
-        for column, text in enumerate(cells[:width]):
-            text = text.strip()
-            if not text:
-                continue
-            try:
-                table[r, column] = float(text)
-            except ValueError:
-                raise motion_file_error(
-                    path,
-                    f"line {6 + r}, column {column + 1}: {text!r} is not a number",
-                    "Fix or remove that cell, or export the trial again",
-                ) from None
+    cells = [line.rstrip("\r\n").split("\t") if "\t" in line else line.split() for line in rows]
+    if len(cells[-1]) < width and not text_ends_with_newline:
+        # Writers may drop empty trailing cells, but a short last row without its line end is
+        # a file cut in the middle of a frame.
+        raise motion_file_error(
+            path,
+            f"the file is truncated: the last row has {len(cells[-1])} of {width} cells",
+            _FIX_EXPORT,
+        )
+    table = number_table(
+        path, cells, width, 6, "Fix or remove that cell, or export the trial again"
+    )
     time = table[:, 1]
     if not np.all(np.isfinite(time)):
         bad = int(np.argmax(~np.isfinite(time)))
         raise motion_file_error(path, f"frame {bad + 1} has no time", _FIX_EXPORT)
     points = {name: table[:, 2 + 3 * k : 5 + 3 * k] * scale for k, name in enumerate(names)}
-    empty = [name for name, xyz in points.items() if not np.any(np.isfinite(xyz))]
-    if len(empty) == len(points):
-        raise motion_file_error(
-            path, "every marker column is empty (NaN only)", "Export a trial with marker data"
-        )
-    for name in empty:
-        log.warning("%s: marker %r has no data", path, name)
+    check_points_seen(path, points, "marker column", "Export a trial with marker data")
     path_line = _split(lines[0])
     metadata = {"file_name": path_line[3].strip() if len(path_line) > 3 else ""}
     log.info("%s: %d frames at %.3f Hz, %d markers (%s)", path, len(rows), rate, len(names), units)

@@ -58,6 +58,50 @@ def motion_file_error(path: Path | str | None, problem: str, fix: str) -> Motion
     return MotionFileError(f"{where}: {problem}. {fix}")
 
 
+def number_table(
+    path: Path | str | None,
+    rows: list[list[str]],
+    width: int,
+    first_line: int,
+    fix: str,
+) -> np.ndarray:
+    """Parse text cells into a float table (len(rows), width); empty cells become NaN.
+
+    ``first_line`` is the file's line number of ``rows[0]``, so that a bad cell is reported as
+    ``line L, column C: 'text' is not a number`` with ``fix`` as the way out.
+    """
+    table = np.full((len(rows), width), np.nan)
+    for r, row in enumerate(rows):
+        for column, text in enumerate(row[:width]):
+            text = text.strip()
+            if not text:
+                continue
+            try:
+                table[r, column] = float(text)
+            except ValueError:
+                raise motion_file_error(
+                    path,
+                    f"line {first_line + r}, column {column + 1}: {text!r} is not a number",
+                    fix,
+                ) from None
+    return table
+
+
+def check_points_seen(
+    path: Path | str | None, points: Mapping[str, np.ndarray], what: str, fix: str
+) -> None:
+    """Raise when every point is NaN throughout (nothing to track); warn for each such point.
+
+    ``what`` names the points and their empty state in the file's terms, e.g. ``"marker
+    column"``; ``fix`` says what to export instead.
+    """
+    empty = [name for name, xyz in points.items() if not np.any(np.isfinite(xyz))]
+    if empty and len(empty) == len(points):
+        raise motion_file_error(path, f"every {what} is empty (no valid sample)", fix)
+    for name in empty:
+        log.warning("%s: %s %r has no valid sample", path, what, name)
+
+
 def length_scale(units: str, path: Path | str | None = None) -> float:
     """Metres per unit for a unit name as files write it (``mm``, ``Millimeters``, ``m``, ``cm``).
 
