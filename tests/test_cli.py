@@ -54,6 +54,10 @@ def test_simulate_writes_sensors_trajectory_and_verdict(tmp_path: Path) -> None:
         assert (out / name).stat().st_size > 0, name
     verdict = json.loads((out / "verdict.json").read_text())
     assert isinstance(verdict["stood"], bool)
+    assert len(verdict["joint_torques"]) == 32 and verdict["joint_torques"][0]["limit_Nm"] > 0
+    assert set(verdict["saturated_joints"]) <= {t["joint"] for t in verdict["joint_torques"]}
+    npz = np.load(out / "sensors.npz")
+    assert npz["joint_torques"].shape == (npz["time"].size - 1, 32)
     header = (out / "sensors.csv").read_text().split("\n", 1)[0].split(",")
     assert header[0] == "time" and "head_pos_2" in header
 
@@ -69,6 +73,7 @@ def test_optimize_writes_its_files_and_takes_solver_options(tmp_path: Path) -> N
     assert data["result"]["options"]["pop_size"] == 4
     assert data["result"]["nfev"] <= 8
     assert data["problem"]["settle_s"] == 0.2
+    assert len(data["joint_torques"]) == 32 and "torque" in data["torque_note"]
     force = np.loadtxt(out / "force_profile.csv", delimiter=",", skiprows=1)
     assert force.shape[1] == 4 and np.all(force[:, 2:] >= 0)
 

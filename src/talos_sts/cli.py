@@ -229,6 +229,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
     from talos_sts.runs import atomic_write_text, save_rollout_npz
     from talos_sts.sim import Simulator
+    from talos_sts.torques import saturated, summary_line, torque_usage
     from talos_sts.trajectory import ForceProfile, read_force_csv
     from talos_sts.verdict import judge
 
@@ -244,6 +245,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     sim = Simulator(scene)
     result = sim.rollout(traj.targets_at(scene, times), force.at(times))
     verdict = judge(scene, result, sim)[0]
+    usage = torque_usage(scene, result)
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     save_rollout_npz(scene, result, out / "sensors.npz", force=force.at(times))
@@ -260,11 +262,17 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         comments="",
     )
     traj.to_csv(out / "trajectory.csv")
-    atomic_write_text(out / "verdict.json", json.dumps(verdict.to_dict(), indent=2, default=float))
+    report = {
+        **verdict.to_dict(),
+        "joint_torques": [u.to_dict() for u in usage],
+        "saturated_joints": [u.joint for u in saturated(usage)],
+    }
+    atomic_write_text(out / "verdict.json", json.dumps(report, indent=2, default=float))
     print(
         f"{'stood up' if verdict.stood else 'did not stand up'}: "
         f"{'; '.join(verdict.reasons) or 'all criteria met'}"
     )
+    print(summary_line(usage))
     print(f"wrote {out}/sensors.csv, sensors.npz, trajectory.csv, verdict.json")
     return 0
 
@@ -282,6 +290,7 @@ def cmd_retarget(args: argparse.Namespace) -> int:
 
 def cmd_optimize(args: argparse.Namespace) -> int:
     from talos_sts.runs import optimize_standup, write_run
+    from talos_sts.torques import summary_line
 
     if args.solver not in SOLVER_NAMES:
         raise ConfigError(f"unknown solver {args.solver!r}; choose {', '.join(SOLVER_NAMES)}")
@@ -324,6 +333,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         f"{outcome.peak_time():.2f} s; {'stood up' if v.stood else 'did not stand up'}"
         f"{'' if v.stood else ': ' + '; '.join(v.reasons)}"
     )
+    print(summary_line(outcome.torque_usage()))
     print(
         f"wrote {out}/result.json, force_profile.csv, trajectory.csv, sensors.npz, convergence.png"
     )

@@ -64,6 +64,7 @@ from talos_sts.sagittal import SAGITTAL_ANGLES
 from talos_sts.scene import SceneConfig, TalosScene, build_scene
 from talos_sts.sim import Simulator
 from talos_sts.standup import StandUpConfig, StandUpProblem
+from talos_sts.torques import saturated, summary_line
 from talos_sts.trajectory import JointTrajectory, builtin_standup
 from talos_sts.verdict import StandVerdict, judge
 
@@ -388,6 +389,7 @@ def _run_summary(spec: DemoRun, outcome: RunOutcome) -> dict[str, Any]:
     r = outcome.result
     peak = outcome.peak_force()
     imp = outcome.impulse()
+    usage = outcome.torque_usage()
     paper = {("slsqp", PAPER_M): PAPER_FMINCON_S, ("ga", PAPER_M): PAPER_GA_S}.get(
         (spec.solver, spec.m)
     )
@@ -415,6 +417,11 @@ def _run_summary(spec: DemoRun, outcome: RunOutcome) -> dict[str, Any]:
         "stood": outcome.verdict.stood,
         "reasons": list(outcome.verdict.reasons),
         "verdict": _verdict_dict(outcome.verdict),
+        "saturated_joints": [
+            {"joint": u.joint, "time_at_limit_s": u.time_at_limit_s, "limit_Nm": u.limit}
+            for u in saturated(usage)
+        ],
+        "torque_note": summary_line(usage),
         "paper_wall_time_s": paper,
         "dir": f"runs/{spec.name}",
     }

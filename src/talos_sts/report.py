@@ -263,6 +263,8 @@ def _table(h: _Html) -> None:
             text += "; TALOS did not stand up: " + "; ".join(
                 h.val(f"runs.{i}.reasons.{k}") for k in range(len(r["reasons"]))
             )
+        if r.get("torque_note"):
+            text += "; " + h.val(f"runs.{i}.torque_note")
         folder = str(r.get("dir", ""))
         if folder and (h.out_dir / folder / "result.json").is_file():
             href = html.escape(f"{folder}/result.json")

@@ -4,7 +4,7 @@ Files written to the run's folder (names are an interface; users' scripts read t
 ``result.json`` (the solver result, the RBF basis, K, the initial guess and its J, timestep and
 steps per evaluation, the stand-up verdict), ``force_profile.csv`` (``time, phase, force_left,
 force_right``: s, -, N, N), ``trajectory.csv`` (the joint targets used), ``sensors.npz`` (the best
-rollout's time series) and ``convergence.png``.
+rollout's time series, with the servo torques) and ``convergence.png``.
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ from talos_sts.optimize import OptimizeResult, ProgressCallback, minimize
 from talos_sts.scene import TalosScene
 from talos_sts.sim import RolloutResult
 from talos_sts.standup import StandUpConfig, StandUpProblem
+from talos_sts.torques import JointTorqueUsage, joint_torques, saturated, summary_line, torque_usage
 from talos_sts.trajectory import JointTrajectory
 from talos_sts.verdict import StandVerdict, judge
 
@@ -54,6 +55,10 @@ class RunOutcome:
         dt = self.problem.scene.model.opt.timestep
         f = self.force
         return float(f[:, 0].sum() * dt), float(f[:, 1].sum() * dt)
+
+    def torque_usage(self) -> list[JointTorqueUsage]:
+        """Per-joint peak torque and time at the URDF limit in the best rollout."""
+        return torque_usage(self.problem.scene, self.rollout)
 
 
 def optimize_standup(
@@ -102,6 +107,7 @@ def result_dict(outcome: RunOutcome) -> dict[str, Any]:
     p, r = outcome.problem, outcome.result
     peak = outcome.peak_force()
     imp = outcome.impulse()
+    usage = outcome.torque_usage()
     return {
         "result": r.to_dict(),
         "fun0": outcome.fun0,
@@ -128,6 +134,9 @@ def result_dict(outcome: RunOutcome) -> dict[str, Any]:
         "peak_time_s": outcome.peak_time(),
         "impulse_Ns": {"left": imp[0], "right": imp[1]},
         "verdict": outcome.verdict.to_dict(),
+        "joint_torques": [u.to_dict() for u in usage],
+        "saturated_joints": [u.joint for u in saturated(usage)],
+        "torque_note": summary_line(usage),
     }
 
 
@@ -158,12 +167,18 @@ def write_run(outcome: RunOutcome, out_dir: Path) -> dict[str, Any]:
 def save_rollout_npz(
     scene: TalosScene, rollout: RolloutResult, path: Path, force: NDArray[np.float64] | None = None
 ) -> None:
-    """Every sensor of rollout 0 by name, plus time, qpos, qvel, ctrl, to an NPZ file."""
+    """Every sensor of rollout 0 by name, plus time, qpos, qvel, ctrl and the servo torques
+    ``joint_torques`` (T - 1, n_joints) [N m] at ``joint_torques_time``, to an NPZ file."""
     arrays: dict[str, NDArray[np.float64]] = {
         name: scene.sensor(rollout.sensordata[0], name) for name in scene.sensors
     }
     arrays.update(
-        time=rollout.time, qpos=rollout.qpos[0], qvel=rollout.qvel[0], ctrl=rollout.ctrl[0]
+        time=rollout.time,
+        qpos=rollout.qpos[0],
+        qvel=rollout.qvel[0],
+        ctrl=rollout.ctrl[0],
+        joint_torques=joint_torques(scene, rollout.take(0))[0],
+        joint_torques_time=rollout.time[:-1],
     )
     if force is not None:
         arrays["hand_force"] = force
