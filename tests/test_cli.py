@@ -110,3 +110,33 @@ def test_a_missing_config_file_is_an_error_not_a_traceback(
 def test_demo_takes_seed_and_no_render() -> None:
     args = build_parser().parse_args(["demo", "--seed", "3", "--no-render", "--quick"])
     assert (args.seed, args.no_render, args.quick) == (3, True, True)
+
+
+def test_optimize_starts_from_the_fit_of_a_given_pull(tmp_path: Path) -> None:
+    force = tmp_path / "helper.csv"
+    t = np.linspace(0.0, 3.0, 31)
+    f = 80.0 * np.exp(-(((t - 1.2) / 0.4) ** 2))
+    np.savetxt(
+        force,
+        np.column_stack([t, f, f]),
+        delimiter=",",
+        header="time,force_left,force_right",
+        comments="",
+    )
+    out = tmp_path / "fit"
+    argv = ["optimize", "--motion", "builtin", "--solver", "cmaes", "--max-evals", "6"]
+    argv += ["--initial-force", str(force), "--set", "solver.popsize=5", "--out", str(out)]
+    assert main(argv) == 0
+    data = json.loads((out / "result.json").read_text())
+    x0 = np.array(data["x0"])
+    assert x0.shape == (6,) and x0.max() > 40.0 and x0[0] < 20.0  # a bump, not the default 0
+
+
+def test_a_malformed_initial_force_file_is_a_clear_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    bad = tmp_path / "bad.csv"
+    bad.write_text("time,left\n0,1\n")
+    argv = ["optimize", "--solver", "slsqp", "--initial-force", str(bad), "--out", str(tmp_path)]
+    assert main(argv) == 2
+    assert "force CSV columns must be" in capsys.readouterr().err

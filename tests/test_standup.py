@@ -71,3 +71,24 @@ def test_a_points_pull_does_not_depend_on_its_batch(problem):
     X = rng.uniform(0, 200, size=(9, 4))
     alone = problem.hand_force(X[3:4])
     assert np.array_equal(problem.hand_force(X)[3:4], alone)
+
+
+def test_a_pull_made_by_known_weights_is_fitted_back_to_them(problem):
+    from talos_sts.trajectory import ForceProfile
+
+    w_true = np.array([10.0, 150.0, 90.0, 5.0])  # the fixture's m = 4
+    force = problem.hand_force(w_true[None])[0]
+    profile = ForceProfile(problem.time.copy(), force, source="test")
+    w, rms = problem.fit_weights(profile)
+    np.testing.assert_allclose(w, w_true, atol=1e-6)
+    assert rms < 1e-6
+
+
+def test_a_fitted_initial_guess_stays_inside_the_bounds(scene, sim):
+    from talos_sts.trajectory import ForceProfile
+
+    p = StandUpProblem(scene, builtin_standup(scene), StandUpConfig(upper=100.0, settle_s=0.1), sim)
+    t = np.linspace(0.0, p.motion_s, 50)
+    big = ForceProfile(t, np.full((50, 2), 250.0), source="test")
+    w, rms = p.fit_weights(big)
+    assert np.all(w <= 100.0) and rms == pytest.approx(150.0, rel=1e-3)

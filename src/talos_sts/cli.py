@@ -3,7 +3,8 @@
     talos-sts model-info [--json] [--export-mjcf DIR]
     talos-sts simulate [--trajectory FILE|builtin] [--force-csv FILE] --out DIR
     talos-sts retarget FILE|demo [--format ...] [--markers MAP.toml] [--cycle N] --out DIR
-    talos-sts optimize [--motion FILE|demo|builtin] --solver slsqp|ga|cmaes --rbf M --out DIR
+    talos-sts optimize [--motion FILE|demo|builtin] --solver slsqp|ga|cmaes --rbf M
+                       [--initial-force FORCE.csv] --out DIR
     talos-sts demo [--out DIR] [--quick] [--seed N] [--no-render]
 
 ``--config FILE`` (TOML/JSON, sections ``scene``, ``problem`` and, for ``optimize``, ``solver``)
@@ -26,7 +27,7 @@ from talos_sts import __version__
 from talos_sts.config import from_dict, load_sections, merge, parse_overrides
 from talos_sts.errors import ConfigError, TalosStsError
 from talos_sts.scene import SceneConfig, TalosScene, build_scene
-from talos_sts.standup import StandUpConfig
+from talos_sts.standup import StandUpConfig, StandUpProblem
 from talos_sts.trajectory import JointTrajectory
 
 SECTIONS = ("scene", "problem", "solver")
@@ -109,6 +110,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rbf", type=int, default=6, metavar="M", help="number of RBF kernels")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--max-evals", type=int, default=None, help="evaluation budget")
+    p.add_argument(
+        "--initial-force",
+        type=Path,
+        metavar="FORCE.csv",
+        help="start from the least-squares RBF fit of this pull (time, force_left, force_right "
+        "[N], time 0 at the motion's start), e.g. a measured helper's",
+    )
     p.add_argument("--peak-force", type=float, default=None, help="limit per hand [N]")
     p.add_argument("--require-stand", action="store_true", help="stand-up margin as a constraint")
     p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pkl")
@@ -291,6 +299,7 @@ def cmd_retarget(args: argparse.Namespace) -> int:
 def cmd_optimize(args: argparse.Namespace) -> int:
     from talos_sts.runs import optimize_standup, write_run
     from talos_sts.torques import summary_line
+    from talos_sts.trajectory import read_force_csv
 
     if args.solver not in SOLVER_NAMES:
         raise ConfigError(f"unknown solver {args.solver!r}; choose {', '.join(SOLVER_NAMES)}")
@@ -302,8 +311,17 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     if args.require_stand:
         problem_data["require_stand"] = True
     cfg = from_dict(StandUpConfig, problem_data)
+    initial = read_force_csv(args.initial_force) if args.initial_force else None
     scene = build_scene(scene_cfg)
     traj = load_motion_trajectory(args.motion, scene)
+    problem = StandUpProblem(scene, traj, cfg)
+    if initial is not None:
+        problem.x0, rms = problem.fit_weights(initial)
+        print(
+            f"initial guess: RBF fit of {args.initial_force} (RMS error {rms:.1f} N), "
+            f"weights {', '.join(f'{w:.0f}' for w in problem.x0)} N",
+            file=sys.stderr,
+        )
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     print(
@@ -322,6 +340,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         checkpoint=out / "checkpoint.pkl" if args.solver != "slsqp" else None,
         resume=args.resume,
         callback=_progress(),
+        problem=problem,
     )
     print(file=sys.stderr)
     write_run(outcome, out)

@@ -31,7 +31,7 @@ from talos_sts.optimize.problem import BatchProblem, Evaluation
 from talos_sts.rbf import RBFBasis
 from talos_sts.scene import SIDES, TalosScene
 from talos_sts.sim import RolloutResult, Simulator
-from talos_sts.trajectory import JointTrajectory
+from talos_sts.trajectory import ForceProfile, JointTrajectory
 from talos_sts.verdict import foot_pitch, measure
 
 log = logging.getLogger(__name__)
@@ -125,6 +125,25 @@ class StandUpProblem(BatchProblem):
         """Φ(x) w for weights (n, m) -> (n, T). einsum, not BLAS matmul: a point's pull must not
         depend on the batch it is evaluated in (matmul rounds differently by batch size)."""
         return np.einsum("nm,tm->nt", W, self.phi)
+
+    def fit_weights(self, profile: ForceProfile) -> tuple[NDArray[np.float64], float]:
+        """Least-squares weights (eq. 5) of a given pull, e.g. a measured helper's, clipped to
+        the bounds: an initial guess for the solvers. The profile is sampled at this problem's
+        steps over the motion (its own time axis, 0 at the motion's start); without
+        ``per_hand`` the two hands' mean is fitted.
+
+        Returns:
+            weights (dim,) [N] and the RMS error [N] of the fitted pull against the profile.
+        """
+        motion = self.time <= self.motion_s
+        t, x = self.time[motion], self.phase[motion]
+        f = profile.at(t)  # (T_motion, 2)
+        targets = [f[:, 0], f[:, 1]] if self.config.per_hand else [f.mean(axis=1)]
+        w = np.concatenate([self.basis.fit(target, x) for target in targets])
+        w = np.clip(w, self.lower, self.upper)
+        fitted = self.hand_force(w[None])[0, : t.size]
+        rms = float(np.sqrt(np.mean((fitted - f) ** 2)))
+        return w, rms
 
     def simulate(self, X: NDArray[np.float64]) -> RolloutResult:
         return self.sim.rollout(self.targets, self.hand_force(X), self._initial_state)
