@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
@@ -70,3 +71,24 @@ def test_a_malformed_file_is_a_config_error_naming_the_format(tmp_path: Path) ->
     bad.write_text("[scene\nseat_height = ")
     with pytest.raises(ConfigError, match="not valid TOML"):
         load_sections(bad)
+
+
+@pytest.mark.parametrize(
+    ("cls", "data", "message"),
+    [
+        (SceneConfig, {"timestep": "abc"}, "SceneConfig.timestep must be a number; got 'abc'"),
+        (StandUpConfig, {"m": 2.5}, "StandUpConfig.m must be an integer"),
+        (StandUpConfig, {"per_hand": 1}, "per_hand must be true or false"),
+        (StandUpConfig, {"peak_force_limit": "high"}, "a number (or left out)"),
+    ],
+)
+def test_values_of_the_wrong_type_name_the_field_and_the_type_it_needs(
+    cls: type, data: dict[str, object], message: str
+) -> None:
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        from_dict(cls, data)
+
+
+def test_integers_are_accepted_where_numbers_are_expected() -> None:
+    cfg = from_dict(StandUpConfig, {"upper": 200, "peak_force_limit": 250})
+    assert cfg.upper == 200.0 and isinstance(cfg.upper, float)

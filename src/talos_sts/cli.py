@@ -324,6 +324,8 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         )
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
+    if args.resume and not (out / "checkpoint.pkl").is_file():
+        print(f"--resume: no {out / 'checkpoint.pkl'} yet; starting afresh", file=sys.stderr)
     print(
         f"optimising the pull with {args.solver}, m = {cfg.m}, seed {args.seed} "
         f"({traj.source}, {traj.duration:.2f} s)",

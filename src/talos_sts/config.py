@@ -53,11 +53,31 @@ def from_dict(cls: type[T], data: Mapping[str, Any]) -> T:
         elif isinstance(value, list):
             kwargs[name] = tuple(tuple(v) if isinstance(v, list) else v for v in value)
         else:
-            kwargs[name] = value
+            kwargs[name] = _scalar(f"{cls.__name__}.{name}", hint, value)
     try:
         return cls(**kwargs)
     except TypeError as exc:
         raise ConfigError(f"bad {cls.__name__}: {exc}") from exc
+
+
+def _scalar(where: str, hint: Any, value: Any) -> Any:
+    """Check a scalar against its field's type (int -> float is fine; bool is not a number)."""
+    allowed = set(typing.get_args(hint)) if typing.get_origin(hint) is not None else {hint}
+    if value is None and type(None) in allowed:
+        return value
+    if bool in allowed and isinstance(value, bool):
+        return value
+    if float in allowed and isinstance(value, (int, float)) and not isinstance(value, bool):
+        return float(value)
+    if int in allowed and isinstance(value, int) and not isinstance(value, bool):
+        return value
+    if str in allowed and isinstance(value, str):
+        return value
+    names = {bool: "true or false", float: "a number", int: "an integer", str: "a string"}
+    wanted = " or ".join(names.get(t, getattr(t, "__name__", str(t))) for t in allowed if t)
+    if type(None) in allowed:
+        wanted = wanted.replace(" or NoneType", "") + " (or left out)"
+    raise ConfigError(f"{where} must be {wanted}; got {value!r}")
 
 
 def to_dict(obj: Any) -> dict[str, Any]:
