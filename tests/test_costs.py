@@ -32,3 +32,31 @@ def test_total_cost_is_the_weighted_sum_of_terms():
 def test_negative_weights_are_rejected():
     with pytest.raises(ConfigError, match=">= 0"):
         CostWeights(head=-1)
+
+
+def test_the_torque_term_is_zero_below_90_percent_and_counts_time_pinned_at_the_limit():
+    from talos_sts.costs import torque_term
+
+    frac = np.zeros((2, 100, 3))
+    frac[0] = 0.89  # every joint under 90 %: free
+    frac[1, :, 1] = -1.0  # one joint pinned at its limit (either sign) for 100 samples
+    np.testing.assert_allclose(torque_term(frac), [0.0, 1.0])
+
+
+def test_the_hand_contact_term_sums_both_hands_normal_forces():
+    from talos_sts.costs import hand_contact_term
+
+    left, right = np.array([[0.0, 10.0, 5.0]]), np.array([[1.0, 0.0, 0.0]])
+    np.testing.assert_allclose(hand_contact_term(left, right), [16.0])
+
+
+def test_extra_terms_join_j_only_with_a_positive_weight_and_keep_their_numbers():
+    assert CostWeights().labels() == (
+        "K1*f1_head", "K2*f2_foot_pitch", "K3*f3_torso_vel", "K4*f4_weights",
+    )  # fmt: skip
+    assert CostWeights(hand_contact=0.1).labels()[-1] == "K6*f6_hand_contact"
+    k = CostWeights(torque=5.0, hand_contact=0.1)
+    assert k.active[-2:] == ("torque", "hand_contact")
+    j, weighted = total_cost(np.ones((1, 6)), k)
+    np.testing.assert_allclose(weighted[0, 4:], [5.0, 0.1])
+    assert j[0] == pytest.approx(weighted.sum())

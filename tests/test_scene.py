@@ -96,3 +96,18 @@ def test_summary_reports_variant_version_and_head_heights(scene):
     assert info["urdf_variant"] == "talos_reduced"
     assert info["n_actuated_joints"] == 32
     assert float(info["standing_head_height_m"]) > float(info["seated_head_height_m"])  # type: ignore[arg-type]
+
+
+def test_hand_touch_sensors_see_a_hand_pressed_on_the_floor_and_nothing_when_seated(scene):
+    import mujoco
+
+    m, d = scene.model, mujoco.MjData(scene.model)
+    d.qpos[:] = scene.seated_qpos
+    mujoco.mj_forward(m, d)
+    assert all(scene.sensor(d.sensordata, f"hand_{s}_touch")[0] == 0.0 for s in ("left", "right"))
+    d.qpos[:] = scene.standing_qpos
+    mujoco.mj_kinematics(m, d)
+    hand_bottom = d.site("hand_left").xpos[2] - 0.05  # the hand's 5 cm collision sphere
+    d.qpos[2] -= hand_bottom + 0.005  # sink the whole robot until the hands dip 5 mm
+    mujoco.mj_forward(m, d)
+    assert all(scene.sensor(d.sensordata, f"hand_{s}_touch")[0] > 0.0 for s in ("left", "right"))

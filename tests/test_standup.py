@@ -92,3 +92,24 @@ def test_a_fitted_initial_guess_stays_inside_the_bounds(scene, sim):
     big = ForceProfile(t, np.full((50, 2), 250.0), source="test")
     w, rms = p.fit_weights(big)
     assert np.all(w <= 100.0) and rms == pytest.approx(150.0, rel=1e-3)
+
+
+def test_torque_and_hand_contact_terms_join_j_when_weighted(scene, sim):
+    from talos_sts.costs import CostWeights
+
+    k = CostWeights(torque=10.0, hand_contact=0.01)
+    cfg = StandUpConfig(m=4, settle_s=0.2, k=k)
+    p = StandUpProblem(scene, builtin_standup(scene), cfg, sim)
+    X = np.array([[0.0, 80.0, 80.0, 0.0], [600.0, 600.0, 600.0, 600.0]])
+    ev = p.evaluate(X)
+    terms = ev.terms
+    assert terms is not None
+    assert ev.term_names[-2:] == ("K5*f5_torque", "K6*f6_hand_contact")
+    np.testing.assert_allclose(terms.sum(axis=1), ev.fun, rtol=1e-12)
+    torque = terms[:, 4]
+    assert torque[1] > torque[0] >= 0  # 600 N per hand pins joints at their limits
+    # the same rollouts under the paper's J: the first four terms are unchanged
+    paper = StandUpProblem(scene, builtin_standup(scene), StandUpConfig(m=4, settle_s=0.2), sim)
+    paper_terms = paper.evaluate(X).terms
+    assert paper_terms is not None
+    np.testing.assert_allclose(paper_terms, terms[:, :4])

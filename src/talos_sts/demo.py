@@ -56,7 +56,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from talos_sts.costs import TERM_NAMES, total_cost
+from talos_sts.costs import total_cost
 from talos_sts.errors import ConfigError, RenderError
 from talos_sts.optimize import Progress
 from talos_sts.runs import RunOutcome, atomic_write_text, optimize_standup, write_run
@@ -621,7 +621,7 @@ def _build(
         base_roll = p0.simulate(zero)
         base_verdict = judge(scene, base_roll, p0.sim)[0]
         base_fun, base_terms = total_cost(p0.terms_of(zero, base_roll), p0.config.k)
-        names = [f"K{i + 1}*f{i + 1}_{n}" for i, n in enumerate(TERM_NAMES)]
+        names = p0.config.k.labels()
         baseline = {
             "stood": base_verdict.stood,
             "reasons": list(base_verdict.reasons),

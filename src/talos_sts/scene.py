@@ -602,7 +602,9 @@ def _add_sites(spec: mujoco.MjSpec) -> None:
         wrist = np.asarray(spec.body(f"arm_{side}_5_link").pos, dtype=float)
         # The pull acts at the wrist along the forearm (elbow -> wrist), so it rotates with it.
         site(f"arm_{side}_4_link", f"pull_{side}", wrist.tolist(), quat=_quat_z_to(wrist).tolist())
-        site(f"arm_{side}_7_link", f"hand_{side}", [0.0, 0.0, -0.1])
+        # Sized past the hand's 5 cm collision sphere so its touch sensor sees the hand's
+        # contacts (a hand on the floor is a failure the verdict and an optional cost see).
+        site(f"arm_{side}_7_link", f"hand_{side}", [0.0, 0.0, -0.1], size=[0.07, 0.0, 0.0])
 
 
 def _add_world(spec: mujoco.MjSpec, config: SceneConfig) -> None:
@@ -707,6 +709,7 @@ def _add_sensors(spec: mujoco.MjSpec) -> list[str]:
             (f"foot_{side}_xaxis", S.mjSENS_FRAMEXAXIS, OBJ.mjOBJ_SITE, f"sole_{side}"),
             (f"foot_{side}_touch", S.mjSENS_TOUCH, OBJ.mjOBJ_SITE, f"sole_{side}"),
             (f"hand_{side}_pos", S.mjSENS_FRAMEPOS, OBJ.mjOBJ_SITE, f"hand_{side}"),
+            (f"hand_{side}_touch", S.mjSENS_TOUCH, OBJ.mjOBJ_SITE, f"hand_{side}"),
             (f"pull_{side}_dir", S.mjSENS_FRAMEZAXIS, OBJ.mjOBJ_SITE, f"pull_{side}"),
             (f"pull_{side}_force", S.mjSENS_ACTUATORFRC, OBJ.mjOBJ_ACTUATOR, f"pull_{side}"),
         ]

@@ -18,10 +18,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from talos_sts.costs import (
-    TERM_NAMES,
     CostWeights,
     foot_pitch_term,
+    hand_contact_term,
     head_term,
+    torque_term,
     torso_velocity_term,
     total_cost,
     weights_term,
@@ -31,6 +32,7 @@ from talos_sts.optimize.problem import BatchProblem, Evaluation
 from talos_sts.rbf import RBFBasis
 from talos_sts.scene import SIDES, TalosScene
 from talos_sts.sim import RolloutResult, Simulator
+from talos_sts.torques import servo_torques
 from talos_sts.trajectory import ForceProfile, JointTrajectory
 from talos_sts.verdict import foot_pitch, measure
 
@@ -149,14 +151,25 @@ class StandUpProblem(BatchProblem):
         return self.sim.rollout(self.targets, self.hand_force(X), self._initial_state)
 
     def terms_of(self, X: NDArray[np.float64], result: RolloutResult) -> NDArray[np.float64]:
-        """Unweighted f1..f4 (n, 4) from a rollout's sensors."""
+        """Unweighted terms (n, n_terms) of ``config.k.active`` from a rollout: f1..f4, then
+        f5 (torque) and f6 (hand contact) when their weights are > 0."""
         sc, s = self.scene, slice(self.stride - 1, None, self.stride)
         sd = result.sensordata[:, s]
-        f1 = head_term(sc.sensor(sd, "head_pos"), self.desired_head)
-        f2 = foot_pitch_term(*(foot_pitch(sc.sensor(sd, f"foot_{k}_xaxis")) for k in SIDES))
-        f3 = torso_velocity_term(sc.sensor(sd, "torso_vel"))
-        f4 = weights_term(np.atleast_2d(X))
-        return np.column_stack([f1, f2, f3, f4])
+        f = [
+            head_term(sc.sensor(sd, "head_pos"), self.desired_head),
+            foot_pitch_term(*(foot_pitch(sc.sensor(sd, f"foot_{k}_xaxis")) for k in SIDES)),
+            torso_velocity_term(sc.sensor(sd, "torso_vel")),
+            weights_term(np.atleast_2d(X)),
+        ]
+        active = self.config.k.active
+        if "torque" in active:
+            # The torque applied from each sampled state is set by the next step's control.
+            i = np.arange(self.stride - 1, result.ctrl.shape[1] - 1, self.stride)
+            tau = servo_torques(sc, result.qpos[:, i], result.qvel[:, i], result.ctrl[:, i + 1])
+            f.append(torque_term(tau / sc.torque_limits))
+        if "hand_contact" in active:
+            f.append(hand_contact_term(*(sc.sensor(sd, f"hand_{k}_touch")[..., 0] for k in SIDES)))
+        return np.column_stack(f)
 
     def margin(self, result: RolloutResult) -> NDArray[np.float64]:
         """Stand-up success margin (n,), >= 0 when head, tilt and feet criteria hold."""
@@ -174,7 +187,7 @@ class StandUpProblem(BatchProblem):
         return Evaluation(
             fun=fun,
             terms=weighted,
-            term_names=tuple(f"K{i + 1}*f{i + 1}_{n}" for i, n in enumerate(TERM_NAMES)),
+            term_names=self.config.k.labels(),
             constraints=cons,
             constraint_names=("stand_margin",) if cons is not None else (),
         )

@@ -32,13 +32,24 @@ def joint_torques(scene: TalosScene, result: RolloutResult) -> NDArray[np.float6
     Sample k is the torque applied during step k + 1, from the state after step k (so the
     times are ``result.time[:-1]``).
     """
+    return servo_torques(scene, result.qpos[:, :-1], result.qvel[:, :-1], result.ctrl[:, 1:])
+
+
+def servo_torques(
+    scene: TalosScene,
+    qpos: NDArray[np.float64],
+    qvel: NDArray[np.float64],
+    ctrl: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """Servo torques (..., n_joints) [N m] from states qpos (..., nq), qvel (..., nv) and the
+    controls (..., nu) applied from those states."""
     m, nj = scene.model, scene.n_joints
     kp = m.actuator_gainprm[:nj, 0]
     kv = -m.actuator_biasprm[:nj, 2]
     lo, hi = m.actuator_ctrlrange[:nj].T
-    target = np.clip(result.ctrl[:, 1:, :nj], lo, hi)
-    q = result.qpos[:, :-1][..., scene.joint_qpos_adr]
-    qd = result.qvel[:, :-1][..., scene.joint_dof_adr]
+    target = np.clip(ctrl[..., :nj], lo, hi)
+    q = qpos[..., scene.joint_qpos_adr]
+    qd = qvel[..., scene.joint_dof_adr]
     limit = scene.torque_limits
     out: NDArray[np.float64] = np.clip(kp * (target - q) - kv * qd, -limit, limit)
     return out
