@@ -140,3 +140,23 @@ def test_a_malformed_initial_force_file_is_a_clear_error(
     argv = ["optimize", "--solver", "slsqp", "--initial-force", str(bad), "--out", str(tmp_path)]
     assert main(argv) == 2
     assert "force CSV columns must be" in capsys.readouterr().err
+
+
+def test_an_optimised_pull_replayed_by_simulate_gives_the_same_rollout_and_verdict(
+    tmp_path: Path,
+) -> None:
+    run, replay = tmp_path / "run", tmp_path / "replay"
+    argv = ["optimize", "--motion", "builtin", "--solver", "cmaes", "--max-evals", "6"]
+    assert main([*argv, "--set", "solver.popsize=5", "--out", str(run)]) == 0
+    data = json.loads((run / "result.json").read_text())
+    assert data["versions"]["mujoco"] and data["scene"]["timestep"] == 0.002
+    argv = ["simulate", "--trajectory", str(run / "trajectory.csv")]
+    argv += ["--force-csv", str(run / "force_profile.csv"), "--out", str(replay)]
+    assert main(argv) == 0
+    a, b = np.load(run / "sensors.npz"), np.load(replay / "sensors.npz")
+    np.testing.assert_array_equal(b["head_pos"], a["head_pos"])  # bit for bit
+    verdict = json.loads((replay / "verdict.json").read_text())
+    assert verdict["stood"] == data["verdict"]["stood"]
+    assert verdict["final_head_height"] == pytest.approx(
+        data["verdict"]["final_head_height"], abs=1e-6
+    )

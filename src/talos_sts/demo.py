@@ -37,7 +37,6 @@ from __future__ import annotations
 import csv
 import dataclasses
 import datetime as _dt
-import importlib.metadata
 import io
 import json
 import logging
@@ -59,7 +58,7 @@ from numpy.typing import NDArray
 from talos_sts.costs import total_cost
 from talos_sts.errors import ConfigError, RenderError
 from talos_sts.optimize import Progress
-from talos_sts.runs import RunOutcome, atomic_write_text, optimize_standup, write_run
+from talos_sts.runs import RunOutcome, atomic_write_text, optimize_standup, versions, write_run
 from talos_sts.sagittal import SAGITTAL_ANGLES
 from talos_sts.scene import SceneConfig, TalosScene, build_scene
 from talos_sts.sim import Simulator
@@ -324,26 +323,6 @@ class _Forwarder:
             f"{self.label}: {p.stage}, {p.nfev} evaluations, best J {p.best_fun:.4g} "
             f"({p.elapsed_s:.1f} s)"
         )
-
-
-def _versions() -> dict[str, str]:
-    out = {}
-    for dist in (
-        "talos-sts",
-        "mujoco",
-        "numpy",
-        "scipy",
-        "pymoo",
-        "cma",
-        "matplotlib",
-        "example-robot-data",
-    ):
-        try:
-            out[dist] = importlib.metadata.version(dist)
-        except importlib.metadata.PackageNotFoundError:
-            out[dist] = "not installed"
-    out["python"] = platform.python_version()
-    return out
 
 
 def _cpu_model() -> str:
@@ -705,7 +684,7 @@ def _build(
             "cpu_model": _cpu_model(),
             "platform": platform.platform(),
         },
-        "versions": _versions(),
+        "versions": versions(),
         "demonstration": {
             "source": trajectory.source,
             "synthetic": True,  # the bundled demonstration and the builtin path both are

@@ -9,9 +9,11 @@ rollout's time series, with the servo torques) and ``convergence.png``.
 
 from __future__ import annotations
 
+import importlib.metadata
 import json
 import logging
 import os
+import platform
 import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -103,6 +105,27 @@ def atomic_write_text(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
+def versions() -> dict[str, str]:
+    """Versions of the packages a result depends on, and Python's: for reproducing it."""
+    out = {}
+    for dist in (
+        "talos-sts",
+        "mujoco",
+        "numpy",
+        "scipy",
+        "pymoo",
+        "cma",
+        "matplotlib",
+        "example-robot-data",
+    ):
+        try:
+            out[dist] = importlib.metadata.version(dist)
+        except importlib.metadata.PackageNotFoundError:
+            out[dist] = "not installed"
+    out["python"] = platform.python_version()
+    return out
+
+
 def result_dict(outcome: RunOutcome) -> dict[str, Any]:
     p, r = outcome.problem, outcome.result
     peak = outcome.peak_force()
@@ -125,6 +148,8 @@ def result_dict(outcome: RunOutcome) -> dict[str, Any]:
             "per_hand": p.config.per_hand,
         },
         "K": asdict(p.config.k),
+        "scene": asdict(p.scene.config),
+        "versions": versions(),
         "problem": {k: v for k, v in asdict(p.config).items() if k != "k"},
         "timestep_s": float(p.scene.model.opt.timestep),
         "steps_per_evaluation": p.n_steps,
@@ -154,7 +179,7 @@ def write_run(outcome: RunOutcome, out_dir: Path) -> dict[str, Any]:
         out_dir / "force_profile.csv",
         rows,
         delimiter=",",
-        fmt="%.9g",
+        fmt="%.17g",  # exact: `simulate --force-csv` replays the very same rollout
         header="time,phase,force_left,force_right",
         comments="",
     )

@@ -183,7 +183,9 @@ def _write_csv(path: Path, header: Sequence[str], data: NDArray[np.float64]) -> 
     with Path(path).open("w", newline="") as f:
         w = csv.writer(f)
         w.writerow(header)
-        w.writerows([[f"{v:.9g}" for v in row] for row in data])
+        # Shortest repr that reads back to the same float: a replayed CSV reproduces a rollout
+        # exactly (a contact-rich rollout amplifies 1e-9 rounding to micrometres in seconds).
+        w.writerows([[repr(float(v)) for v in row] for row in data])
 
 
 def _smoothstep5(u: NDArray[np.float64]) -> NDArray[np.float64]:
