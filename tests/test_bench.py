@@ -1,0 +1,41 @@
+"""The benchmark script runs (smoke mode) and writes the keys users' tools read; no timing is
+asserted here: speed targets are the benchmark's to check, on a quiet machine."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+REQUIRED = (
+    "ceiling_steps_per_s",
+    "eval_steps_per_s_batch64",
+    "ratio_to_ceiling",
+    "naive_steps_per_s",
+    "speedup_vs_naive",
+    "slsqp_m6_wall_s",
+    "slsqp_m6_fun",
+    "ga_3000_wall_s",
+    "ga_3000_fun",
+    "cpu_count",
+)
+
+
+def test_bench_quick_writes_bench_json_with_every_required_key(tmp_path: Path) -> None:
+    script = Path(__file__).resolve().parent.parent / "benchmarks" / "bench.py"
+    proc = subprocess.run(
+        [sys.executable, str(script), "--quick", "--no-scaling", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    report = json.loads((tmp_path / "bench.json").read_text())
+    assert report["quick"] is True
+    missing = [k for k in REQUIRED if k not in report]
+    assert not missing, missing
+    assert all(report[k] > 0 for k in REQUIRED)
+    assert set(report["targets"]) >= {"ratio_to_ceiling", "speedup_vs_naive"}
+    assert "ratio_to_ceiling" in proc.stdout  # the printed table
