@@ -74,6 +74,7 @@ def test_optimize_writes_its_files_and_takes_solver_options(tmp_path: Path) -> N
     assert data["result"]["nfev"] <= 8
     assert data["problem"]["settle_s"] == 0.2
     assert len(data["joint_torques"]) == 32 and "torque" in data["torque_note"]
+    assert data["robustness"]["replays"] == 10 and len(data["robustness"]["checks"]) == 10
     force = np.loadtxt(out / "force_profile.csv", delimiter=",", skiprows=1)
     assert force.shape[1] == 4 and np.all(force[:, 2:] >= 0)
 
@@ -160,3 +161,13 @@ def test_an_optimised_pull_replayed_by_simulate_gives_the_same_rollout_and_verdi
     assert verdict["final_head_height"] == pytest.approx(
         data["verdict"]["final_head_height"], abs=1e-6
     )
+
+
+def test_robust_design_settings_come_from_the_command_line(tmp_path: Path) -> None:
+    out = tmp_path / "robust"
+    argv = ["optimize", "--motion", "builtin", "--solver", "cmaes", "--max-evals", "5"]
+    argv += ["--set", "problem.pull_scales=[0.9, 1.1]", "--set", "problem.robust=max"]
+    argv += ["--set", "solver.popsize=4", "--set", "problem.settle_s=0.1", "--out", str(out)]
+    assert main(argv) == 0
+    problem = json.loads((out / "result.json").read_text())["problem"]
+    assert problem["pull_scales"] == [0.9, 1.1] and problem["robust"] == "max"

@@ -80,6 +80,8 @@ def test_summary_holds_the_runs_the_baseline_and_provenance(
         assert r["wall_time_s"] > 0 and isinstance(r["stood"], bool)
         assert "torque limit" in r["torque_note"]
         assert all(j["time_at_limit_s"] > 0 for j in r["saturated_joints"])
+        assert r["robustness"]["replays"] == 10
+        assert r["robustness"]["note"].startswith("robustness: stood in")
         assert r["peak_force_N"]["left"] >= 0 and r["impulse_Ns"]["left"] >= 0
     assert s["baseline"]["stood"] is False and s["baseline"]["reasons"]
     assert s["baseline"]["fun"] > 0

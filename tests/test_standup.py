@@ -113,3 +113,45 @@ def test_torque_and_hand_contact_terms_join_j_when_weighted(scene, sim):
     paper_terms = paper.evaluate(X).terms
     assert paper_terms is not None
     np.testing.assert_allclose(paper_terms, terms[:, :4])
+
+
+def test_robust_design_scores_the_mean_or_worst_of_the_perturbed_replays(scene, sim):
+    from talos_sts.costs import total_cost
+
+    traj = builtin_standup(scene)
+    nominal = StandUpProblem(scene, traj, StandUpConfig(m=4, settle_s=0.2), sim)
+    X = np.array([[0.0, 80.0, 80.0, 0.0], [20.0, 60.0, 120.0, 10.0]])
+    expected = []
+    for scale in (0.9, 1.1):
+        res = sim.rollout(nominal.targets, nominal.hand_force(X) * scale)
+        expected.append(total_cost(nominal.terms_of(X, res), nominal.config.k)[0])
+    expected_arr = np.array(expected)  # (2 scales, 2 points)
+    for robust, agg in (("mean", expected_arr.mean(axis=0)), ("max", expected_arr.max(axis=0))):
+        cfg = StandUpConfig(m=4, settle_s=0.2, pull_scales=(0.9, 1.1), robust=robust)
+        ev = StandUpProblem(scene, traj, cfg, sim).evaluate(X)
+        np.testing.assert_allclose(ev.fun, agg, rtol=1e-12)
+        terms = ev.terms
+        assert terms is not None
+        np.testing.assert_allclose(terms.sum(axis=1), ev.fun, rtol=1e-12)
+
+
+def test_a_shifted_pull_replay_matches_a_shifted_force_profile(scene, sim):
+    from talos_sts.standup import shifted
+
+    traj = builtin_standup(scene)
+    cfg = StandUpConfig(m=4, settle_s=0.2, pull_shifts_s=(0.1,))
+    p = StandUpProblem(scene, traj, cfg, sim)
+    x = np.array([[0.0, 80.0, 80.0, 0.0]])
+    res = sim.rollout(p.targets, shifted(p.time, p.hand_force(x)[0], 0.1)[None])
+    from talos_sts.costs import total_cost
+
+    np.testing.assert_allclose(p.evaluate(x).fun, total_cost(p.terms_of(x, res), p.config.k)[0])
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [{"pull_scales": ()}, {"pull_scales": (0.0, 1.0)}, {"pull_shifts_s": ()}, {"robust": "median"}],
+)
+def test_bad_robust_design_settings_are_config_errors(kwargs):
+    with pytest.raises(ConfigError):
+        StandUpConfig(**kwargs)

@@ -297,6 +297,7 @@ def cmd_retarget(args: argparse.Namespace) -> int:
 
 
 def cmd_optimize(args: argparse.Namespace) -> int:
+    from talos_sts.robustness import summary_line as robustness_line
     from talos_sts.runs import optimize_standup, write_run
     from talos_sts.torques import summary_line
     from talos_sts.trajectory import read_force_csv
@@ -355,6 +356,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         f"{'' if v.stood else ': ' + '; '.join(v.reasons)}"
     )
     print(summary_line(outcome.torque_usage()))
+    print(robustness_line(outcome.robustness))
     print(
         f"wrote {out}/result.json, force_profile.csv, trajectory.csv, sensors.npz, convergence.png"
     )

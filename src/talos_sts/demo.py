@@ -58,7 +58,14 @@ from numpy.typing import NDArray
 from talos_sts.costs import total_cost
 from talos_sts.errors import ConfigError, RenderError
 from talos_sts.optimize import Progress
-from talos_sts.runs import RunOutcome, atomic_write_text, optimize_standup, versions, write_run
+from talos_sts.runs import (
+    RunOutcome,
+    atomic_write_text,
+    optimize_standup,
+    robustness_dict,
+    versions,
+    write_run,
+)
 from talos_sts.sagittal import SAGITTAL_ANGLES
 from talos_sts.scene import SceneConfig, TalosScene, build_scene
 from talos_sts.sim import Simulator
@@ -401,6 +408,7 @@ def _run_summary(spec: DemoRun, outcome: RunOutcome) -> dict[str, Any]:
             for u in saturated(usage)
         ],
         "torque_note": summary_line(usage),
+        "robustness": robustness_dict(outcome.robustness),
         "paper_wall_time_s": paper,
         "dir": f"runs/{spec.name}",
     }

@@ -265,6 +265,8 @@ def _table(h: _Html) -> None:
             )
         if r.get("torque_note"):
             text += "; " + h.val(f"runs.{i}.torque_note")
+        if r.get("robustness", {}).get("replays"):
+            text += "; " + h.val(f"runs.{i}.robustness.note")
         folder = str(r.get("dir", ""))
         if folder and (h.out_dir / folder / "result.json").is_file():
             href = html.escape(f"{folder}/result.json")

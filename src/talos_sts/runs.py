@@ -2,7 +2,8 @@
 
 Files written to the run's folder (names are an interface; users' scripts read them):
 ``result.json`` (the solver result, the RBF basis, K, the initial guess and its J, timestep and
-steps per evaluation, the stand-up verdict), ``force_profile.csv`` (``time, phase, force_left,
+steps per evaluation, the stand-up verdict, per-joint torque usage, perturbed replays, package
+versions), ``force_profile.csv`` (``time, phase, force_left,
 force_right``: s, -, N, N), ``trajectory.csv`` (the joint targets used), ``sensors.npz`` (the best
 rollout's time series, with the servo torques) and ``convergence.png``.
 """
@@ -15,7 +16,7 @@ import logging
 import os
 import platform
 import tempfile
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +24,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from talos_sts.optimize import OptimizeResult, ProgressCallback, minimize
+from talos_sts.robustness import RobustnessCheck, check_robustness
+from talos_sts.robustness import summary_line as robustness_line
 from talos_sts.scene import TalosScene
 from talos_sts.sim import RolloutResult
 from talos_sts.standup import StandUpConfig, StandUpProblem
@@ -40,6 +43,7 @@ class RunOutcome:
     rollout: RolloutResult  # of the best x (batch of one)
     verdict: StandVerdict
     fun0: float
+    robustness: list[RobustnessCheck] = field(default_factory=list)  # perturbed replays of x
 
     @property
     def force(self) -> NDArray[np.float64]:
@@ -76,8 +80,10 @@ def optimize_standup(
     resume: bool = False,
     callback: ProgressCallback | None = None,
     problem: StandUpProblem | None = None,
+    robustness: bool = True,
 ) -> RunOutcome:
-    """Solve the stand-up problem and judge the best pull."""
+    """Solve the stand-up problem, judge the best pull and (``robustness``) replay it under the
+    perturbations of :mod:`talos_sts.robustness`."""
     if problem is None or problem.config != config or problem.trajectory is not trajectory:
         problem = StandUpProblem(scene, trajectory, config)
     fun0 = float(problem.evaluate(problem.x0[None]).fun[0])
@@ -93,7 +99,8 @@ def optimize_standup(
     )
     rollout = problem.simulate(result.x[None])
     verdict = judge(scene, rollout, problem.sim)[0]
-    return RunOutcome(problem, result, rollout, verdict, fun0)
+    checks = check_robustness(problem, result.x) if robustness else []
+    return RunOutcome(problem, result, rollout, verdict, fun0, checks)
 
 
 def atomic_write_text(path: Path, text: str) -> None:
@@ -162,6 +169,17 @@ def result_dict(outcome: RunOutcome) -> dict[str, Any]:
         "joint_torques": [u.to_dict() for u in usage],
         "saturated_joints": [u.joint for u in saturated(usage)],
         "torque_note": summary_line(usage),
+        "robustness": robustness_dict(outcome.robustness),
+    }
+
+
+def robustness_dict(checks: list[RobustnessCheck]) -> dict[str, Any]:
+    """``{"stood": k, "replays": n, "note": ..., "checks": [...]}`` for JSON."""
+    return {
+        "stood": sum(c.stood for c in checks),
+        "replays": len(checks),
+        "note": robustness_line(checks) if checks else "not checked",
+        "checks": [c.to_dict() for c in checks],
     }
 
 

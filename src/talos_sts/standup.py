@@ -54,6 +54,12 @@ class StandUpConfig:
     k: CostWeights = field(default_factory=CostWeights)
     peak_force_limit: float | None = None  # [N] per hand, a linear constraint on the weights
     require_stand: bool = False  # the stand-up success margin as a nonlinear constraint
+    # Robust design (beyond the paper): every candidate pull is also simulated at these
+    # strength factors and time shifts [s] (all combinations, one batch), and J is their
+    # mean (or worst, ``robust="max"``). The defaults, one nominal replay, are the paper's J.
+    pull_scales: tuple[float, ...] = (1.0,)
+    pull_shifts_s: tuple[float, ...] = (0.0,)
+    robust: str = "mean"
 
     def __post_init__(self) -> None:
         if self.m < 1:
@@ -70,6 +76,28 @@ class StandUpConfig:
             raise ConfigError("settle_s must be >= 0 and cost_dt > 0")
         if self.peak_force_limit is not None and self.peak_force_limit <= 0:
             raise ConfigError("peak_force_limit must be > 0 N")
+        if not self.pull_scales or min(self.pull_scales) <= 0 or not self.pull_shifts_s:
+            raise ConfigError(
+                "pull_scales needs at least one factor, all > 0, and pull_shifts_s at least one "
+                "shift [s]; (1.0,) and (0.0,) give the paper's J"
+            )
+        if self.robust not in ("mean", "max"):
+            raise ConfigError(f"unknown robust {self.robust!r}; choose mean, max")
+
+    @property
+    def variants(self) -> list[tuple[float, float]]:
+        """(strength factor, time shift [s]) of every replay of a candidate pull."""
+        return [(a, t) for a in self.pull_scales for t in self.pull_shifts_s]
+
+
+def shifted(
+    time: NDArray[np.float64], force: NDArray[np.float64], shift_s: float
+) -> NDArray[np.float64]:
+    """The pull (T, 2) [N] sampled at ``time`` (T,) [s], applied ``shift_s`` later (earlier if
+    negative); outside its span it holds its first and last values."""
+    if shift_s == 0.0:
+        return force
+    return np.column_stack([np.interp(time - shift_s, time, force[:, k]) for k in range(2)])
 
 
 class StandUpProblem(BatchProblem):
@@ -177,13 +205,32 @@ class StandUpProblem(BatchProblem):
 
     def evaluate(self, X: NDArray[np.float64]) -> Evaluation:
         X = np.atleast_2d(np.asarray(X, dtype=float))
-        result = self.simulate(X)
-        raw = self.terms_of(X, result)
-        fun, weighted = total_cost(raw, self.config.k)
+        variants = self.config.variants
+        n, k = X.shape[0], len(variants)
+        if k == 1 and variants[0] == (1.0, 0.0):
+            result = self.simulate(X)
+        else:
+            nominal = self.hand_force(X)
+            fmax = self.scene.config.hand_force_max
+            pulls = [
+                np.clip(scale * shifted(self.time, f, shift), 0.0, fmax)
+                for f in nominal
+                for scale, shift in variants
+            ]
+            result = self.sim.rollout(self.targets, np.stack(pulls), self._initial_state)
+        Xk = np.repeat(X, k, axis=0)
+        fun, weighted = total_cost(self.terms_of(Xk, result), self.config.k)
         # A diverged rollout is scored NaN: the solvers' recorder turns it into a large finite
         # penalty and counts it, so a run never crashes on one.
-        fun = np.where(result.diverged, np.nan, fun)
-        cons = self.margin(result)[:, None] if self.config.require_stand else None
+        fun = np.where(result.diverged, np.nan, fun).reshape(n, k)
+        weighted = weighted.reshape(n, k, -1)
+        margin = self.margin(result).reshape(n, k).min(axis=1)
+        if self.config.robust == "max":
+            worst = np.argmax(np.where(np.isnan(fun), np.inf, fun), axis=1)
+            fun, weighted = fun[np.arange(n), worst], weighted[np.arange(n), worst]
+        else:
+            fun, weighted = fun.mean(axis=1), weighted.mean(axis=1)
+        cons = margin[:, None] if self.config.require_stand else None
         return Evaluation(
             fun=fun,
             terms=weighted,
