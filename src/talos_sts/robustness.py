@@ -147,7 +147,7 @@ def _judge(
 
 
 def summary_line(checks: Sequence[RobustnessCheck]) -> str:
-    """E.g. ``"robust: stood in 7 of 10 perturbed replays; failed: pull x0.8, ..."``."""
+    """E.g. ``"robustness: stood in 7 of 10 perturbed replays; failed: pull x0.8, ..."``."""
     stood = [c for c in checks if c.stood]
     line = f"robustness: stood in {len(stood)} of {len(checks)} perturbed replays"
     failed = [c.perturbation.label for c in checks if not c.stood]

@@ -205,19 +205,15 @@ class StandUpProblem(BatchProblem):
 
     def evaluate(self, X: NDArray[np.float64]) -> Evaluation:
         X = np.atleast_2d(np.asarray(X, dtype=float))
-        variants = self.config.variants
+        variants = self.config.variants  # [(1.0, 0.0)] unless robust design is asked for
         n, k = X.shape[0], len(variants)
-        if k == 1 and variants[0] == (1.0, 0.0):
-            result = self.simulate(X)
-        else:
-            nominal = self.hand_force(X)
-            fmax = self.scene.config.hand_force_max
-            pulls = [
-                np.clip(scale * shifted(self.time, f, shift), 0.0, fmax)
-                for f in nominal
-                for scale, shift in variants
-            ]
-            result = self.sim.rollout(self.targets, np.stack(pulls), self._initial_state)
+        fmax = self.scene.config.hand_force_max
+        pulls = [
+            np.clip(scale * shifted(self.time, f, shift), 0.0, fmax)
+            for f in self.hand_force(X)
+            for scale, shift in variants
+        ]
+        result = self.sim.rollout(self.targets, np.stack(pulls), self._initial_state)
         Xk = np.repeat(X, k, axis=0)
         fun, weighted = total_cost(self.terms_of(Xk, result), self.config.k)
         # A diverged rollout is scored NaN: the solvers' recorder turns it into a large finite
