@@ -47,7 +47,7 @@ def test_perturbations_change_the_outcome_they_claim_to(problem):
 def test_no_pull_fails_every_replay(problem):
     checks = check_robustness(problem, np.zeros(4))
     assert not any(c.stood for c in checks)
-    assert "failed: pull x0.8" in summary_line(checks)
+    assert summary_line(checks) == "robustness: stood in 0 of 10 perturbed replays"
 
 
 def test_a_shifted_pull_is_the_same_profile_later():
@@ -79,3 +79,14 @@ def test_perturbations_have_readable_labels():
         "pull 0.1 s early",
     ]
     assert Perturbation("pull_shift_s", 0.1).label == "pull 0.1 s late"
+
+
+def test_the_summary_names_the_failed_replays_only_when_some_stood():
+    from talos_sts.robustness import RobustnessCheck
+
+    a, b = Perturbation("pull_scale", 0.8), Perturbation("pull_shift_s", 0.1)
+    checks = [RobustnessCheck(a, False, 1.0), RobustnessCheck(b, True, 1.0)]
+    assert (
+        summary_line(checks) == "robustness: stood in 1 of 2 perturbed replays; failed: pull x0.8"
+    )
+    assert summary_line(checks[1:]) == "robustness: stood in 1 of 1 perturbed replays"

@@ -151,4 +151,4 @@ def summary_line(checks: Sequence[RobustnessCheck]) -> str:
     stood = [c for c in checks if c.stood]
     line = f"robustness: stood in {len(stood)} of {len(checks)} perturbed replays"
     failed = [c.perturbation.label for c in checks if not c.stood]
-    return line + (f"; failed: {', '.join(failed)}" if failed else "")
+    return line + (f"; failed: {', '.join(failed)}" if stood and failed else "")
