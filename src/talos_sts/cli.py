@@ -127,15 +127,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("results/demo"), help="output folder")
     p.add_argument("--quick", action="store_true", help="small budgets (under 2 minutes)")
     p.add_argument("--seed", type=int, default=0, help="random seed of the GA and CMA-ES runs")
-    p.add_argument(
-        "--no-render", action="store_true", help="skip the renders and videos (faster; no GPU)"
-    )
+    p.add_argument("--no-render", action="store_true", help="skip the renders and videos (faster)")
     _common(p)
     return parser
 
 
-def _sections(args: argparse.Namespace) -> dict[str, Any]:
-    """The config file's sections with the ``--set`` overrides merged in."""
+def _configs(
+    args: argparse.Namespace, solver_section: bool = False
+) -> tuple[SceneConfig, dict[str, Any], dict[str, Any]]:
+    """The scene config, the problem's fields and the solver's options, from the config file
+    with the ``--set`` overrides merged in."""
     data: dict[str, Any] = {}
     if args.config:
         data = load_sections(args.config)
@@ -145,19 +146,14 @@ def _sections(args: argparse.Namespace) -> dict[str, Any]:
                 f"unknown config section(s) {', '.join(sorted(unknown))}; "
                 f"choose {', '.join(SECTIONS)}"
             )
-    return merge(data, parse_overrides(args.overrides, SECTIONS))
-
-
-def _configs(
-    args: argparse.Namespace, solver_section: bool = False
-) -> tuple[SceneConfig, dict[str, Any]]:
-    data = _sections(args)
+    data = merge(data, parse_overrides(args.overrides, SECTIONS))
     if data.get("solver") and not solver_section:
         raise ConfigError(
             f"talos-sts {args.command} runs no single solver: the [solver] section applies to "
             "'talos-sts optimize' only"
         )
-    return from_dict(SceneConfig, data.get("scene", {})), dict(data.get("problem", {}))
+    scene = from_dict(SceneConfig, data.get("scene", {}))
+    return scene, dict(data.get("problem", {})), dict(data.get("solver", {}))
 
 
 def _progress(stream: Any = sys.stderr) -> Any:
@@ -197,7 +193,7 @@ def load_motion_trajectory(spec: str, scene: TalosScene) -> JointTrajectory:
 def cmd_model_info(args: argparse.Namespace) -> int:
     from talos_sts.scene import scene_summary
 
-    scene_cfg, _ = _configs(args)
+    scene_cfg, _, _ = _configs(args)
     scene = build_scene(scene_cfg)
     info: dict[str, Any] = scene_summary(scene)
     if args.export_mjcf:
@@ -241,7 +237,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from talos_sts.trajectory import ForceProfile, read_force_csv
     from talos_sts.verdict import judge
 
-    scene_cfg, _ = _configs(args)
+    scene_cfg, _, _ = _configs(args)
     scene = build_scene(scene_cfg)
     traj = load_motion_trajectory(args.trajectory, scene)
     force = read_force_csv(args.force_csv) if args.force_csv else ForceProfile.zero()
@@ -288,7 +284,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 def cmd_retarget(args: argparse.Namespace) -> int:
     from talos_sts.retarget import retarget_file, write_retarget
 
-    scene_cfg, _ = _configs(args)
+    scene_cfg, _, _ = _configs(args)
     scene = build_scene(scene_cfg)
     res = retarget_file(args.file, scene, fmt=args.format, markers=args.markers, cycle=args.cycle)
     files = write_retarget(res, scene, args.out)
@@ -304,8 +300,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
 
     if args.solver not in SOLVER_NAMES:
         raise ConfigError(f"unknown solver {args.solver!r}; choose {', '.join(SOLVER_NAMES)}")
-    scene_cfg, problem_data = _configs(args, solver_section=True)
-    solver_options = dict(_sections(args).get("solver", {}))
+    scene_cfg, problem_data, solver_options = _configs(args, solver_section=True)
     problem_data.setdefault("m", args.rbf)
     if args.peak_force is not None:
         problem_data["peak_force_limit"] = args.peak_force
@@ -366,7 +361,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
 def cmd_demo(args: argparse.Namespace) -> int:
     from talos_sts.demo import run_demo
 
-    scene_cfg, problem_data = _configs(args)
+    scene_cfg, problem_data, _ = _configs(args)
     if "m" in problem_data:
         raise ConfigError("demo runs m = 6 and m = 20 itself; drop problem.m (use optimize)")
     problem_cfg = from_dict(StandUpConfig, problem_data)
