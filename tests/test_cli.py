@@ -55,7 +55,10 @@ def test_simulate_writes_sensors_trajectory_and_verdict(tmp_path: Path) -> None:
     verdict = json.loads((out / "verdict.json").read_text())
     assert isinstance(verdict["stood"], bool)
     assert len(verdict["joint_torques"]) == 32 and verdict["joint_torques"][0]["limit_Nm"] > 0
-    assert set(verdict["saturated_joints"]) <= {t["joint"] for t in verdict["joint_torques"]}
+    names = {t["joint"] for t in verdict["joint_torques"]}
+    assert all(
+        j["joint"] in names and j["time_at_limit_s"] > 0 for j in verdict["saturated_joints"]
+    )
     npz = np.load(out / "sensors.npz")
     assert npz["joint_torques"].shape == (npz["time"].size - 1, 32)
     header = (out / "sensors.csv").read_text().split("\n", 1)[0].split(",")

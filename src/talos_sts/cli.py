@@ -233,7 +233,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
     from talos_sts.runs import atomic_write_text, save_rollout_npz
     from talos_sts.sim import Simulator
-    from talos_sts.torques import saturated, summary_line, torque_usage
+    from talos_sts.torques import saturated_dicts, summary_line, torque_usage
     from talos_sts.trajectory import ForceProfile, read_force_csv
     from talos_sts.verdict import judge
 
@@ -269,7 +269,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     report = {
         **verdict.to_dict(),
         "joint_torques": [u.to_dict() for u in usage],
-        "saturated_joints": [u.joint for u in saturated(usage)],
+        "saturated_joints": saturated_dicts(usage),
     }
     atomic_write_text(out / "verdict.json", json.dumps(report, indent=2, default=float))
     print(

@@ -70,7 +70,7 @@ from talos_sts.sagittal import SAGITTAL_ANGLES
 from talos_sts.scene import SceneConfig, TalosScene, build_scene
 from talos_sts.sim import Simulator
 from talos_sts.standup import StandUpConfig, StandUpProblem
-from talos_sts.torques import saturated, summary_line
+from talos_sts.torques import saturated_dicts, summary_line
 from talos_sts.trajectory import JointTrajectory, builtin_standup
 from talos_sts.verdict import StandVerdict, judge
 
@@ -403,10 +403,7 @@ def _run_summary(spec: DemoRun, outcome: RunOutcome) -> dict[str, Any]:
         "stood": outcome.verdict.stood,
         "reasons": list(outcome.verdict.reasons),
         "verdict": _verdict_dict(outcome.verdict),
-        "saturated_joints": [
-            {"joint": u.joint, "time_at_limit_s": u.time_at_limit_s, "limit_Nm": u.limit}
-            for u in saturated(usage)
-        ],
+        "saturated_joints": saturated_dicts(usage),
         "torque_note": summary_line(usage),
         "robustness": robustness_dict(outcome.robustness),
         "paper_wall_time_s": paper,

@@ -29,7 +29,13 @@ from talos_sts.robustness import summary_line as robustness_line
 from talos_sts.scene import TalosScene
 from talos_sts.sim import RolloutResult
 from talos_sts.standup import StandUpConfig, StandUpProblem
-from talos_sts.torques import JointTorqueUsage, joint_torques, saturated, summary_line, torque_usage
+from talos_sts.torques import (
+    JointTorqueUsage,
+    joint_torques,
+    saturated_dicts,
+    summary_line,
+    torque_usage,
+)
 from talos_sts.trajectory import JointTrajectory
 from talos_sts.verdict import StandVerdict, judge
 
@@ -167,7 +173,7 @@ def result_dict(outcome: RunOutcome) -> dict[str, Any]:
         "impulse_Ns": {"left": imp[0], "right": imp[1]},
         "verdict": outcome.verdict.to_dict(),
         "joint_torques": [u.to_dict() for u in usage],
-        "saturated_joints": [u.joint for u in saturated(usage)],
+        "saturated_joints": saturated_dicts(usage),
         "torque_note": summary_line(usage),
         "robustness": robustness_dict(outcome.robustness),
     }

@@ -102,6 +102,15 @@ def saturated(usage: list[JointTorqueUsage], min_time_s: float = 0.0) -> list[Jo
     return sorted(hot, key=lambda u: -u.time_at_limit_s)
 
 
+def saturated_dicts(usage: list[JointTorqueUsage]) -> list[dict[str, object]]:
+    """``saturated_joints`` for JSON: ``[{"joint", "time_at_limit_s", "limit_Nm"}, ...]``,
+    longest at the limit first."""
+    return [
+        {"joint": u.joint, "time_at_limit_s": u.time_at_limit_s, "limit_Nm": u.limit}
+        for u in saturated(usage)
+    ]
+
+
 def summary_line(usage: list[JointTorqueUsage], top: int = 4) -> str:
     """E.g. ``"at the torque limit: torso_2_joint 1.20 s (78 N m), ..."`` or ``"no joint ..."``."""
     hot = saturated(usage)
