@@ -8,7 +8,7 @@ run them in parallel:
 * **lazy** (default): ``fun(x)`` evaluates ``x`` alone; the gradient at ``x`` evaluates its
   ``dim`` neighbours as one batch. SLSQP's line search on a simulated stand-up tries several
   points per iteration, most of which never need a gradient, so on a few cores this is the
-  fastest (on 2 cores, m = 6: 8.9 s against 27.6 s eager, to a similar optimum; see
+  fastest (on 2 cores, m = 6: 7.4 s against 21.5 s eager, to a similar optimum; see
   ``benchmarks/``).
 * **eager** (``eager_gradient=True``): every new point ``x`` is evaluated together with its
   perturbed neighbours as ONE batch (``dim + 1`` rows for forward differences); the cost, the
