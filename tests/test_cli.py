@@ -174,3 +174,23 @@ def test_robust_design_settings_come_from_the_command_line(tmp_path: Path) -> No
     assert main(argv) == 0
     problem = json.loads((out / "result.json").read_text())["problem"]
     assert problem["pull_scales"] == [0.9, 1.1] and problem["robust"] == "max"
+
+
+def test_the_help_examples_parse_and_their_settings_are_valid(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    import shlex
+
+    from talos_sts.cli import EPILOG, _configs
+    from talos_sts.config import from_dict
+    from talos_sts.standup import StandUpConfig
+
+    with pytest.raises(SystemExit):
+        main(["optimize", "--help"])
+    text = EPILOG + capsys.readouterr().out
+    examples = [line.strip() for line in text.splitlines() if line.strip().startswith("talos-sts ")]
+    assert len(examples) >= 10
+    for example in examples:
+        args = build_parser().parse_args(shlex.split(example)[1:])
+        _, problem, _ = _configs(args, solver_section=args.command == "optimize")
+        from_dict(StandUpConfig, problem)

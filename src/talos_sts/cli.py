@@ -100,7 +100,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True, help="output folder")
     _common(p)
 
-    p = sub.add_parser("optimize", help="optimise the pull's RBF weights (SLSQP, GA or CMA-ES)")
+    p = sub.add_parser(
+        "optimize",
+        help="optimise the pull's RBF weights (SLSQP, GA or CMA-ES)",
+        description="Optimise the RBF weights of the pull on TALOS's hands to minimise the "
+        "paper's J, then judge the best pull: the stand-up verdict, each joint's torque against "
+        "its URDF limit, and ten perturbed replays (strength, timing, friction, mass). Writes "
+        "result.json, force_profile.csv, trajectory.csv, sensors.npz and convergence.png.",
+        epilog="""examples:
+  talos-sts optimize --solver slsqp --rbf 6 --out results/slsqp6
+  talos-sts optimize --solver ga --max-evals 3000 --set solver.pop_size=100 --out results/ga
+  talos-sts optimize --solver ga --set "problem.pull_scales=[0.9, 1.0, 1.1]" --out results/robust
+  talos-sts optimize --solver cmaes --set problem.k.torque=10 --out results/torque_aware
+  talos-sts optimize --solver slsqp --initial-force helper.csv --out results/from_helper""",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument(
         "--motion",
         default="demo",
@@ -108,7 +122,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--solver", required=True, help="slsqp, ga or cmaes")
     p.add_argument("--rbf", type=int, default=6, metavar="M", help="number of RBF kernels")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="random seed (GA, CMA-ES)")
     p.add_argument("--max-evals", type=int, default=None, help="evaluation budget")
     p.add_argument(
         "--initial-force",
