@@ -416,6 +416,19 @@ def _convergence(nfev: NDArray[Any], best: FloatArray, t: FloatArray) -> dict[st
     return out
 
 
+def _time_evaluation(p: StandUpProblem, b: int, plan: Plan, seed: int) -> dict[str, Any]:
+    """Time ``p.evaluate`` on a batch of ``b`` sampled pulls: ms/eval, steps/s and samples."""
+    X = sample_weights(p, b, seed)
+    t = timed(functools.partial(p.evaluate, X), plan.repeats)
+    return {
+        "steps": p.n_steps,
+        "batch": b,
+        "ms_per_eval": 1e3 * t.best / b,
+        "steps_per_s": b * p.n_steps / t.best,
+        **t.to_dict(),
+    }
+
+
 def bench_scaling(problem: StandUpProblem, plan: Plan, seed: int) -> dict[str, Any]:
     """Evaluation time vs simulated duration (motion 75 %, settle 25 %) and vs m."""
     scene, sim = problem.scene, problem.sim
@@ -424,33 +437,11 @@ def bench_scaling(problem: StandUpProblem, plan: Plan, seed: int) -> dict[str, A
     for dur in plan.scaling_durations:
         traj = builtin_standup(scene, duration=0.75 * dur)
         p = StandUpProblem(scene, traj, StandUpConfig(m=6, settle_s=0.25 * dur), sim=sim)
-        X = sample_weights(p, b, seed)
-        t = timed(functools.partial(p.evaluate, X), plan.repeats)
-        vs_duration.append(
-            {
-                "simulated_s": dur,
-                "steps": p.n_steps,
-                "batch": b,
-                "ms_per_eval": 1e3 * t.best / b,
-                "steps_per_s": b * p.n_steps / t.best,
-                **t.to_dict(),
-            }
-        )
+        vs_duration.append({"simulated_s": dur, **_time_evaluation(p, b, plan, seed)})
     vs_m = []
     for m in plan.scaling_ms:
         p = StandUpProblem(scene, problem.trajectory, StandUpConfig(m=m), sim=sim)
-        X = sample_weights(p, b, seed)
-        t = timed(functools.partial(p.evaluate, X), plan.repeats)
-        vs_m.append(
-            {
-                "m": m,
-                "steps": p.n_steps,
-                "batch": b,
-                "ms_per_eval": 1e3 * t.best / b,
-                "steps_per_s": b * p.n_steps / t.best,
-                **t.to_dict(),
-            }
-        )
+        vs_m.append({"m": m, **_time_evaluation(p, b, plan, seed)})
     return {"vs_duration": vs_duration, "vs_m": vs_m}
 
 
