@@ -217,8 +217,9 @@ def cmd_model_info(args: argparse.Namespace) -> int:
         print(json.dumps(info, indent=2))
         return 0
     print(
-        f"TALOS ({info['urdf_variant']}, example-robot-data {info['example_robot_data_version']}"
-        f", MuJoCo {info['mujoco_version']}, collision: {info['collision']})"
+        f"{info['robot']} ({info['urdf_variant']}, example-robot-data "
+        f"{info['example_robot_data_version']}, MuJoCo {info['mujoco_version']}, collision: "
+        f"{info['collision']}; pull: {info['pull_direction']})"
     )
     print(
         f"  total mass {info['total_mass_kg']:.2f} kg, {info['nv_dof']} DoF "
@@ -364,6 +365,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         f"{outcome.peak_time():.2f} s; {'stood up' if v.stood else 'did not stand up'}"
         f"{'' if v.stood else ': ' + '; '.join(v.reasons)}"
     )
+    print(outcome.pull_summary().summary_line())
     print(summary_line(outcome.torque_usage()))
     print(robustness_line(outcome.robustness))
     print(

@@ -7,8 +7,9 @@ clipped sample. Defaults, documented:
 
 * ``time_scale = 1.5``: TALOS (90 kg, torso pitch limited to 78 N m) cannot follow a brisk 1.7 s
   human rise; 1.5 times slower it can, with help.
-* ``max_shoulder_deg = 25``: TALOS's arms weigh 9.5 kg each, and with them raised forward gravity
-  alone needs the torso pitch's whole 78 N m; shoulder flexion above this is clipped (reported).
+* ``max_shoulder_deg = 25`` (forearm pull only; with the helper the arms are aimed at the
+  helper): TALOS v1 arms weigh 9.5 kg each, and with them raised forward gravity alone needs
+  the torso pitch's whole 78 N m; shoulder flexion above this is clipped (reported).
 * ``blend_s = 0.5``: the targets blend (minimum jerk) from TALOS's seated pose into the
   demonstration's first frame, since a human's seated angles are not TALOS's.
 """
@@ -25,13 +26,14 @@ import mujoco
 import numpy as np
 
 from talos_sts.errors import ConfigError
+from talos_sts.kinematics import feet_fixed_qpos
 from talos_sts.motion import read_motion
 from talos_sts.motion.processing import ProcessedDemo, ProcessingConfig, process
 from talos_sts.motion.synthetic import demo_path
 from talos_sts.motion.types import JointAngles
 from talos_sts.sagittal import SAGITTAL_ANGLES, talos_targets_from_sagittal
-from talos_sts.scene import SIDES, TalosScene, _place_on_floor, _pose_qpos
-from talos_sts.trajectory import JointTrajectory, _smoothstep5
+from talos_sts.scene import SIDES, TalosScene
+from talos_sts.trajectory import JointTrajectory, _smoothstep5, held_by_helper
 
 
 @dataclass(frozen=True)
@@ -79,10 +81,18 @@ def retarget_angles(
         for j, n in enumerate(names)
     }
     values = np.clip(values, lo, hi)
-    traj = JointTrajectory(t, names, values, source=source or "retargeted demonstration")
+    traj = held_by_helper(
+        scene, JointTrajectory(t, names, values, source=source or "retargeted demonstration")
+    )
     feas = feasibility(scene, traj)
     feas["clipped_samples"] = {k: v for k, v in clipped.items() if v}
     feas["shoulder_flexion_clipped_samples"] = n_shoulder
+    feas["arms"] = (
+        "held by the helper: shoulders aimed at the helper's shoulders, elbows at "
+        f"{scene.config.seated_elbow_flexion_deg:g} deg (the recording's arm angles are not used)"
+        if scene.has_helper
+        else "the recording's shoulder and elbow angles"
+    )
     feas["config"] = asdict(cfg)
     return Retargeted(angles.with_time(t_h), traj, feas)
 
@@ -95,12 +105,7 @@ def feasibility(scene: TalosScene, traj: JointTrajectory, n: int = 60) -> dict[s
     idx = np.linspace(0, traj.time.size - 1, n).round().astype(int)
     com_ahead, pelvis_z = [], []
     for k in idx:
-        q = _place_on_floor(
-            m,
-            _pose_qpos(
-                m, scene.joint_names, dict(zip(traj.joint_names, traj.values[k], strict=True))
-            ),
-        )
+        q = feet_fixed_qpos(m, dict(zip(traj.joint_names, traj.values[k], strict=True)))
         d.qpos[:] = q
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)

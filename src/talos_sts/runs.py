@@ -2,9 +2,11 @@
 
 Files written to the run's folder (names are an interface; users' scripts read them):
 ``result.json`` (the solver result, the RBF basis, K, the initial guess and its J, timestep and
-steps per evaluation, the stand-up verdict, per-joint torque usage, perturbed replays, package
-versions), ``force_profile.csv`` (``time, phase, force_left,
-force_right``: s, -, N, N), ``trajectory.csv`` (the joint targets used), ``sensors.npz`` (the best
+steps per evaluation, the stand-up verdict, per-joint torque usage, perturbed replays, the
+helper's pull: capacity, peak, impulse split and direction, package versions),
+``force_profile.csv`` (``time, phase, force_left, force_right``: s, -, N, N, then the world-frame
+components ``force_left_forward, force_left_up, force_right_forward, force_right_up`` [N]),
+``trajectory.csv`` (the joint targets used), ``sensors.npz`` (the best
 rollout's time series, with the servo torques) and ``convergence.png``.
 """
 
@@ -23,6 +25,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from talos_sts.helper import PullSummary, summarize_pull
+from talos_sts.kinematics import SIDES
 from talos_sts.optimize import OptimizeResult, ProgressCallback, minimize
 from talos_sts.robustness import RobustnessCheck, check_robustness
 from talos_sts.robustness import summary_line as robustness_line
@@ -36,7 +40,7 @@ from talos_sts.torques import (
     summary_line,
     torque_usage,
 )
-from talos_sts.trajectory import JointTrajectory
+from talos_sts.trajectory import FORCE_COMPONENT_COLUMNS, JointTrajectory
 from talos_sts.verdict import StandVerdict, judge
 
 log = logging.getLogger(__name__)
@@ -68,9 +72,47 @@ class RunOutcome:
         f = self.force
         return float(f[:, 0].sum() * dt), float(f[:, 1].sum() * dt)
 
+    @property
+    def directions(self) -> NDArray[np.float64]:
+        """Pull direction per step and hand (T, 2, 3), unit, world frame (from the rollout)."""
+        return pull_directions(self.problem.scene, self.rollout)
+
+    @property
+    def force_world(self) -> NDArray[np.float64]:
+        """Pull per step and hand in the world frame (T, 2, 3) [N]."""
+        return self.force[:, :, None] * self.directions
+
+    def pull_summary(self) -> PullSummary:
+        """Peak, timing and impulse split of the best pull, against the helper's capacity."""
+        return summarize_pull(self.problem.time, self.force, self.directions, self.problem.capacity)
+
     def torque_usage(self) -> list[JointTorqueUsage]:
         """Per-joint peak torque and time at the URDF limit in the best rollout."""
         return torque_usage(self.problem.scene, self.rollout)
+
+
+def pull_directions(scene: TalosScene, rollout: RolloutResult) -> NDArray[np.float64]:
+    """Unit pull direction (T, 2, 3), world frame, of rollout 0 (sensors ``pull_*_dir``)."""
+    return np.stack([scene.sensor(rollout.sensordata[0], f"pull_{s}_dir") for s in SIDES], axis=1)
+
+
+def helper_dict(outcome: RunOutcome) -> dict[str, Any]:
+    """The ``helper`` entry of result.json: who pulls, how hard, where to."""
+    scene = outcome.problem.scene
+    h = scene.config.helper
+    out: dict[str, Any] = {
+        "robot": scene.robot_name,
+        "pull_direction": scene.config.pull_direction,
+        **outcome.pull_summary().to_dict(),
+        "peak_limit_N": outcome.problem.peak_limit,
+    }
+    if scene.has_helper:
+        out["shoulder_path_m"] = {
+            "start_xz": list(h.shoulder_start_m),
+            "end_xz": list(h.shoulder_end_m),
+            "blend": "minimum jerk of the planned rise (head height, seated 0 to standing 1)",
+        }
+    return out
 
 
 def optimize_standup(
@@ -176,6 +218,7 @@ def result_dict(outcome: RunOutcome) -> dict[str, Any]:
         "saturated_joints": saturated_dicts(usage),
         "torque_note": summary_line(usage),
         "robustness": robustness_dict(outcome.robustness),
+        "helper": helper_dict(outcome),
     }
 
 
@@ -198,13 +241,14 @@ def write_run(outcome: RunOutcome, out_dir: Path) -> dict[str, Any]:
     data = result_dict(outcome)
     atomic_write_text(out_dir / "result.json", json.dumps(data, indent=2, default=_json_default))
     f = outcome.force
-    rows = np.column_stack([p.time, p.phase, f])
+    world = outcome.force_world
+    rows = np.column_stack([p.time, p.phase, f, world[:, 0, [0, 2]], world[:, 1, [0, 2]]])
     np.savetxt(
         out_dir / "force_profile.csv",
         rows,
         delimiter=",",
         fmt="%.17g",  # exact: `simulate --force-csv` replays the very same rollout
-        header="time,phase,force_left,force_right",
+        header=",".join(("time", "phase", "force_left", "force_right", *FORCE_COMPONENT_COLUMNS)),
         comments="",
     )
     p.trajectory.to_csv(out_dir / "trajectory.csv")
@@ -231,6 +275,7 @@ def save_rollout_npz(
     )
     if force is not None:
         arrays["hand_force"] = force
+        arrays["hand_force_world"] = force[:, :, None] * pull_directions(scene, rollout)
     np.savez_compressed(path, **arrays)  # type: ignore[arg-type]
 
 

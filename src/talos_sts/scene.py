@@ -3,9 +3,18 @@
 Frame: world x points forward (the way TALOS faces), z up, the origin on the floor midway between
 the ankles of the seated pose. The chair is behind the feet (-x).
 
-URDF variant: ``talos_reduced.urdf`` by default. It is the 32-DoF TALOS of the paper (2 head,
-7 per arm, 1 per gripper, 2 torso, 6 per leg) with a single joint per gripper; ``talos_full_v2``
-adds 12 finger linkage joints that play no part in standing up and slow the simulation.
+Robot: TALOS v2, the current hardware, by default: ``talos_full_v2.urdf`` (93.3 kg; torso
+200 N m, arm joints 1-4 100/100/70/70 N m, knee 300 N m, as PAL's talos_description and MuJoCo
+Menagerie's pal_talos). Its 12 finger linkage joints play no part in standing up and are held
+still (removed, so the finger links are welded to the gripper). ``talos_reduced`` is TALOS's
+first version (v1 arms 44.6/22.3/17.9/17.9 N m, torso 78 N m, 90.3 kg), kept as an option.
+Mass and every limit come from the URDF.
+
+Pull: ``pull_direction="helper"`` (default) is a person in front who holds both hands and pulls
+toward their own shoulders, forward and level-or-up by construction (:mod:`talos_sts.helper`);
+a mocap body ``helper`` carries the pull direction as its orientation, set every step.
+``"forearm"`` is the paper's literal reading: the pull acts along each forearm (elbow to
+wrist) and turns with it, so with hanging arms it points down.
 
 Collision: by default the URDF's collision meshes are dropped and replaced by primitives (sole
 boxes that match TALOS's feet, capsules for pelvis, thighs, torso and forearms, spheres for head
@@ -32,12 +41,24 @@ import numpy as np
 from numpy.typing import NDArray
 
 from talos_sts.errors import ConfigError, ModelError
+from talos_sts.helper import PULL_DIRECTIONS, HelperConfig, PullPlan, plan_pull
+from talos_sts.kinematics import SIDES, aim_arms, feet_fixed_qpos
 
 log = logging.getLogger(__name__)
 
-URDF_VARIANTS = ("talos_reduced", "talos_full_v2")
+URDF_VARIANTS = ("talos_full_v2", "talos_reduced")
+ROBOT_NAMES = {"talos_full_v2": "TALOS v2", "talos_reduced": "TALOS v1"}
 COLLISION_MODELS = ("primitives", "mesh")
-SIDES = ("left", "right")
+# talos_full_v2's gripper linkage: driven by the gripper motor through mimic joints in the real
+# robot; held still here (a rigid hand), as in talos_reduced.
+FINGER_JOINT_SUFFIXES = (
+    "inner_double_joint",
+    "fingertip_1_joint",
+    "fingertip_2_joint",
+    "motor_single_joint",
+    "inner_single_joint",
+    "fingertip_3_joint",
+)
 
 # contype/conaffinity bits: the robot touches the world but never itself.
 _ROBOT_BITS = (2, 1)
@@ -75,7 +96,7 @@ def joint_group(name: str) -> str:
 class SceneConfig:
     """Everything that defines the simulated scene. Lengths in metres, angles in degrees."""
 
-    urdf_variant: str = "talos_reduced"
+    urdf_variant: str = "talos_full_v2"
     collision: str = "primitives"
     # The default seat puts TALOS's thighs horizontal (its knee is only 0.43 m above the sole,
     # so a human's 0.45 m chair would be a high seat): seat top = hip height - thigh radius.
@@ -85,21 +106,29 @@ class SceneConfig:
     seat_front_behind_knee: float = 0.12
     # Feet a little behind the knees, as people place them to rise: shank tilted back [deg].
     shank_tilt_deg: float = 15.0
-    # Arms reaching forward and down to the helper's hands (human-style sagittal angles) [deg].
-    # Not higher: TALOS's arms weigh 9.5 kg each and its torso pitch gives only 78 N m; with
-    # the arms held horizontal gravity alone needs 78 N m there and the trunk folds forward.
+    # Arm posture [deg]. With the helper's pull the shoulders are aimed at the helper's
+    # shoulders (the hands are held) and seated_shoulder_flexion_deg is not used; the elbow
+    # stays a little bent, as a person's held arm. With the forearm pull both apply: on v1
+    # (torso pitch 78 N m, arms 9.5 kg each) arms held higher fold the trunk forward.
     seated_shoulder_flexion_deg: float = 20.0
-    seated_elbow_flexion_deg: float = 30.0
+    seated_elbow_flexion_deg: float = 15.0
     timestep: float = 0.002
     friction: float = 1.0
     hand_force_max: float = 600.0  # [N] per hand; the pull actuator's ctrl range
     gains: tuple[tuple[str, float, float], ...] = tuple((k, *v) for k, v in DEFAULT_GAINS.items())
     armature: float = 0.05  # [kg m^2] reflected rotor inertia on every joint, for stiff servos
+    pull_direction: str = "helper"
+    helper: HelperConfig = field(default_factory=HelperConfig)
 
     def __post_init__(self) -> None:
         if self.urdf_variant not in URDF_VARIANTS:
             raise ConfigError(
                 f"unknown urdf_variant {self.urdf_variant!r}; choose {', '.join(URDF_VARIANTS)}"
+            )
+        if self.pull_direction not in PULL_DIRECTIONS:
+            raise ConfigError(
+                f"unknown pull_direction {self.pull_direction!r}; choose "
+                f"{', '.join(PULL_DIRECTIONS)}"
             )
         if self.collision not in COLLISION_MODELS:
             raise ConfigError(
@@ -152,7 +181,8 @@ def _load_urdf_spec(variant: str) -> mujoco.MjSpec:
     text = path.read_text()
     # MuJoCo's URDF parser rejects Gazebo extensions and knows no ROS package:// URIs.
     text = re.sub(r"<gazebo.*?</gazebo>", "", text, flags=re.S)
-    text = text.replace("package://example-robot-data/robots/", f"{robots}/")
+    # talos_full_v2 writes package:/// (three slashes) where talos_reduced writes package://.
+    text = re.sub(r"package:/+example-robot-data/robots/", f"{robots}/", text)
     text = re.sub(
         r"(<robot[^>]*>)",
         r'\1<mujoco><compiler discardvisual="false" strippath="false"/></mujoco>',
@@ -160,9 +190,17 @@ def _load_urdf_spec(variant: str) -> mujoco.MjSpec:
         count=1,
     )
     try:
-        return mujoco.MjSpec.from_string(text)
+        spec = mujoco.MjSpec.from_string(text)
     except Exception as exc:  # MuJoCo raises ValueError with its parser message
         raise ModelError(f"MuJoCo could not load {path}: {exc}") from exc
+    # A body whose joint is deleted is welded to its parent: the finger links become rigid.
+    fingers = {j.name for j in spec.joints if j.name.endswith(FINGER_JOINT_SUFFIXES)}
+    # ... and their mimic couplings, which the URDF import made equality constraints, go too.
+    for eq in [e for e in spec.equalities if {e.name1, e.name2} & fingers]:
+        spec.delete(eq)
+    for j in [j for j in spec.joints if j.name in fingers]:
+        spec.delete(j)
+    return spec
 
 
 def _quat_z_to(direction: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -219,6 +257,26 @@ class TalosScene:
     @property
     def n_joints(self) -> int:
         return len(self.joint_names)
+
+    @property
+    def robot_name(self) -> str:
+        """``"TALOS v2"`` or ``"TALOS v1"``."""
+        return ROBOT_NAMES[self.config.urdf_variant]
+
+    @property
+    def has_helper(self) -> bool:
+        """Does the pull come from a helper in front (a mocap body carries its direction)?"""
+        return self.config.pull_direction == "helper"
+
+    def pull_plan(self, targets: NDArray[np.float64]) -> PullPlan:
+        """The helper's planned pull along joint targets (T, n_joints) [rad]."""
+        return plan_pull(
+            self.model,
+            self.joint_names,
+            targets,
+            self.config.helper,
+            (self.seated_head_height, self.standing_head_height),
+        )
 
     @property
     def nu(self) -> int:
@@ -375,39 +433,6 @@ def _segment_lengths(model: mujoco.MjModel) -> dict[str, float]:
     }
 
 
-def _pose_qpos(
-    scene_model: mujoco.MjModel, joint_names: tuple[str, ...], targets: dict[str, float]
-) -> NDArray[np.float64]:
-    """qpos (nq,) with the given joint angles and the base pitched so that the soles are flat."""
-    q = scene_model.qpos0.copy()
-    for name, value in targets.items():
-        j = scene_model.joint(name)
-        lo, hi = scene_model.jnt_range[j.id]
-        q[scene_model.jnt_qposadr[j.id]] = float(np.clip(value, lo, hi))
-    # Pitch angles add down the leg (all three joints turn about y): foot = base + hip+knee+ankle.
-    leg = sum(
-        q[scene_model.jnt_qposadr[scene_model.joint(f"leg_left_{i}_joint").id]] for i in (3, 4, 5)
-    )
-    pitch = -float(leg)
-    q[3:7] = [math.cos(pitch / 2), 0.0, math.sin(pitch / 2), 0.0]
-    return q
-
-
-def _place_on_floor(model: mujoco.MjModel, qpos: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Shift the free base so the soles touch z = 0 and the ankles sit at x = 0, y = 0."""
-    d = mujoco.MjData(model)
-    d.qpos[:] = qpos
-    mujoco.mj_forward(model, d)
-    soles = np.array([d.site(f"sole_{s}").xpos for s in SIDES])
-    ankles = np.array([d.xpos[model.body(f"leg_{s}_5_link").id] for s in SIDES])
-    q = qpos.copy()
-    # the sole site sits at the sole box's bottom face
-    q[2] -= soles[:, 2].min()
-    q[0] -= ankles[:, 0].mean()
-    q[1] -= ankles[:, 1].mean()
-    return q
-
-
 def seated_joint_targets(config: SceneConfig, legs: dict[str, float]) -> dict[str, float]:
     """Joint angles [rad] of the seated pose for a seat ``config.seat_height`` high.
 
@@ -454,19 +479,19 @@ def standing_joint_targets(config: SceneConfig, ankle_offset: float = 0.0) -> di
 
 
 def _balanced_ankle_offset(
-    model: mujoco.MjModel, joint_names: tuple[str, ...], config: SceneConfig
+    model: mujoco.MjModel, config: SceneConfig, arms: dict[str, float] | None = None
 ) -> float:
-    """Ankle pitch [rad] that puts the standing centre of mass over the middle of the soles.
+    """Ankle pitch [rad] that puts the standing centre of mass over the middle of the soles,
+    with the arm angles ``arms`` [rad] (default: the config's).
 
     The centre of mass's x is nearly linear in the lean, so a few secant steps converge.
     """
     d = mujoco.MjData(model)
 
     def com_ahead(offset: float) -> float:
-        q = _place_on_floor(
-            model, _pose_qpos(model, joint_names, standing_joint_targets(config, offset))
+        d.qpos[:] = feet_fixed_qpos(
+            model, {**standing_joint_targets(config, offset), **(arms or {})}
         )
-        d.qpos[:] = q
         mujoco.mj_forward(model, d)
         soles = np.mean([d.site(f"sole_{s}").xpos[0] for s in SIDES])
         return float(d.subtree_com[model.body("base_link").id][0] - soles)
@@ -525,18 +550,29 @@ def build_scene(config: SceneConfig | None = None) -> TalosScene:
 
     _add_sites(spec)
     _add_world(spec, config)
+    helper = config.pull_direction == "helper"
+    if helper:
+        _add_helper(spec, config.helper)
     _add_actuators(spec, config, joint_names)
-    sensors = _add_sensors(spec)
+    sensors = _add_sensors(spec, helper)
 
     model = spec.compile()
     legs = _segment_lengths(model)
-    seated = _place_on_floor(
-        model, _pose_qpos(model, joint_names, seated_joint_targets(config, legs))
-    )
-    ankle_offset = _balanced_ankle_offset(model, joint_names, config)
-    standing = _place_on_floor(
-        model, _pose_qpos(model, joint_names, standing_joint_targets(config, ankle_offset))
-    )
+    seated_targets = seated_joint_targets(config, legs)
+    ankle_offset = _balanced_ankle_offset(model, config)
+    standing_targets = standing_joint_targets(config, ankle_offset)
+    if config.pull_direction == "helper":
+        # The hands are held: aim both arms at the helper's shoulders, seated and standing.
+        # Arms held forward move the standing centre of mass, so balance again, then re-aim.
+        h = config.helper
+        seated_targets = aim_arms(model, seated_targets, h.shoulder_start_m)
+        for _ in range(2):
+            standing_targets = aim_arms(model, standing_targets, h.shoulder_end_m)
+            arms = {k: v for k, v in standing_targets.items() if k.startswith("arm_")}
+            ankle_offset = _balanced_ankle_offset(model, config, arms)
+            standing_targets = {**standing_joint_targets(config, ankle_offset), **arms}
+    seated = feet_fixed_qpos(model, seated_targets)
+    standing = feet_fixed_qpos(model, standing_targets)
 
     # The chair goes under the seated pelvis: seat top at seat_height, front edge behind the knee.
     d = mujoco.MjData(model)
@@ -565,6 +601,11 @@ def _add_keyframes(scene: TalosScene) -> None:
         key.name = name
         key.qpos = qpos.tolist()
         key.ctrl = np.concatenate([scene.targets_of(qpos), [0.0, 0.0]]).tolist()
+        if scene.has_helper:
+            h = scene.config.helper
+            x, z = h.shoulder_start_m if name == "seated" else h.shoulder_end_m
+            key.mpos = [x, 0.0, z]
+            key.mquat = [math.cos(math.pi / 4), 0.0, math.sin(math.pi / 4), 0.0]
     scene.model = spec.compile()
 
 
@@ -667,6 +708,22 @@ def _add_world(spec: mujoco.MjSpec, config: SceneConfig) -> None:
     cam.quat = _quat_from_xyaxes([1.0, 0.0, 0.0], [0.0, 0.25, 1.0]).tolist()
 
 
+def _add_helper(spec: mujoco.MjSpec, helper: HelperConfig) -> None:
+    """The helper's shoulders, a mocap body moved every step; its site's +z is the pull's
+    direction (the pull actuators act along it: a site transmission with this refsite)."""
+    body = spec.worldbody.add_body()
+    body.name = "helper"
+    body.mocap = True
+    x, z = helper.shoulder_start_m
+    body.pos = [x, 0.0, z]
+    body.quat = [math.cos(math.pi / 4), 0.0, math.sin(math.pi / 4), 0.0]  # +z forward
+    s = body.add_site()
+    s.name = "helper_pull"
+    s.size = [0.03, 0.03, 0.03]
+    s.rgba = [0.2, 0.5, 0.9, 1.0]
+    s.group = 2  # drawn: a marker of where the helper pulls toward
+
+
 def _add_actuators(spec: mujoco.MjSpec, config: SceneConfig, joint_names: tuple[str, ...]) -> None:
     for name in joint_names:
         j = spec.joint(name)
@@ -681,18 +738,25 @@ def _add_actuators(spec: mujoco.MjSpec, config: SceneConfig, joint_names: tuple[
         a.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
         effort = float(j.actfrcrange[1]) if j.actfrclimited else 1e3
         a.forcerange = [-effort, effort]
+        # The servo carries the URDF's effort limit. The joint's own actuator-force clamp goes:
+        # it would clamp the sum of all actuators' forces at the joint, the helper's pull
+        # included, as if an external pull were limited by the motor.
+        j.actfrclimited = mujoco.mjtLimited.mjLIMITED_FALSE
     for side in SIDES:
         a = spec.add_actuator()
         a.name = f"pull_{side}"
         a.target = f"pull_{side}"
         a.trntype = mujoco.mjtTrn.mjTRN_SITE
+        if config.pull_direction == "helper":
+            # Force along the helper site's +z (world), applied at the wrist.
+            a.refsite = "helper_pull"
         a.gear = [0, 0, 1, 0, 0, 0]
         a.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
         a.ctrlrange = [0.0, config.hand_force_max]
         a.gainprm[0] = 1.0
 
 
-def _add_sensors(spec: mujoco.MjSpec) -> list[str]:
+def _add_sensors(spec: mujoco.MjSpec, helper: bool) -> list[str]:
     S = mujoco.mjtSensor
     OBJ = mujoco.mjtObj
     items: list[tuple[str, int, int, str]] = [
@@ -703,6 +767,10 @@ def _add_sensors(spec: mujoco.MjSpec) -> list[str]:
         ("com_pos", S.mjSENS_SUBTREECOM, OBJ.mjOBJ_BODY, "base_link"),
         ("seat_touch", S.mjSENS_TOUCH, OBJ.mjOBJ_SITE, "seat_top"),
     ]
+    if helper:
+        items.append(("helper_pos", S.mjSENS_FRAMEPOS, OBJ.mjOBJ_SITE, "helper_pull"))
+    # The pull's direction (unit, world frame): the helper site's +z, or the forearm's.
+    pull_frame = "helper_pull" if helper else None
     for side in SIDES:
         items += [
             (f"foot_{side}_pos", S.mjSENS_FRAMEPOS, OBJ.mjOBJ_SITE, f"sole_{side}"),
@@ -710,7 +778,7 @@ def _add_sensors(spec: mujoco.MjSpec) -> list[str]:
             (f"foot_{side}_touch", S.mjSENS_TOUCH, OBJ.mjOBJ_SITE, f"sole_{side}"),
             (f"hand_{side}_pos", S.mjSENS_FRAMEPOS, OBJ.mjOBJ_SITE, f"hand_{side}"),
             (f"hand_{side}_touch", S.mjSENS_TOUCH, OBJ.mjOBJ_SITE, f"hand_{side}"),
-            (f"pull_{side}_dir", S.mjSENS_FRAMEZAXIS, OBJ.mjOBJ_SITE, f"pull_{side}"),
+            (f"pull_{side}_dir", S.mjSENS_FRAMEZAXIS, OBJ.mjOBJ_SITE, pull_frame or f"pull_{side}"),
             (f"pull_{side}_force", S.mjSENS_ACTUATORFRC, OBJ.mjOBJ_ACTUATOR, f"pull_{side}"),
         ]
     for name, stype, otype, obj in items:
@@ -736,7 +804,12 @@ def scene_summary(scene: TalosScene) -> dict[str, object]:
         for i, n in enumerate(scene.joint_names)
     ]
     return {
+        "robot": scene.robot_name,
         "urdf_variant": scene.config.urdf_variant,
+        "pull_direction": scene.config.pull_direction,
+        "effort_table_Nm": {
+            n: float(t) for n, t in zip(scene.joint_names, scene.torque_limits, strict=True)
+        },
         "example_robot_data_version": example_robot_data_version(),
         "mujoco_version": mujoco.__version__,
         "collision": scene.config.collision,

@@ -1,7 +1,9 @@
 """The one module that steps MuJoCo: serial and batched (threaded) rollouts of the scene.
 
-Controls are open loop and precomputed: joint position targets [rad] for every step, and the
-pull magnitude [N] per hand for every step. ``mujoco.rollout`` runs a whole batch of candidate
+Controls are open loop and precomputed: joint position targets [rad] for every step, the
+pull magnitude [N] per hand for every step and, with a helper in front, the pose of the helper's
+mocap body (its orientation is the pull's direction), planned from the targets
+(:meth:`TalosScene.pull_plan`). ``mujoco.rollout`` runs a whole batch of candidate
 pulls in C threads with no Python per step; the serial path is the same physics stepped from
 Python, kept as the reference the batched path is tested against.
 """
@@ -23,6 +25,13 @@ from talos_sts.scene import TalosScene
 log = logging.getLogger(__name__)
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+CTRL_SPEC = mujoco.mjtState.mjSTATE_CTRL
+# Controls with a helper: actuator ctrl, then the mocap body's position and quaternion.
+HELPER_CTRL_SPEC = (
+    mujoco.mjtState.mjSTATE_CTRL
+    | mujoco.mjtState.mjSTATE_MOCAP_POS
+    | mujoco.mjtState.mjSTATE_MOCAP_QUAT
+)
 
 
 @dataclass(frozen=True)
@@ -79,6 +88,27 @@ class Simulator:
         self._nstate = mujoco.mj_stateSize(self.model, STATE_SPEC)
         self._scratch = mujoco.MjData(self.model)
         self._has_soles = scene.config.collision == "primitives"
+        self._mocap_cache: tuple[bytes, NDArray[np.float64]] | None = None
+
+    def helper_mocap(self, joint_targets: NDArray[np.float64]) -> NDArray[np.float64] | None:
+        """The helper's mocap pose per step (T, 7) for these targets, or None without a helper.
+        Cached for the last targets: an optimisation replays the same targets every time."""
+        if not self.scene.has_helper:
+            return None
+        targets = np.ascontiguousarray(joint_targets, dtype=float)
+        key = targets.tobytes()
+        if self._mocap_cache is None or self._mocap_cache[0] != key:
+            self._mocap_cache = (key, self.scene.pull_plan(targets).mocap())
+        return self._mocap_cache[1]
+
+    def _with_mocap(
+        self, ctrl: NDArray[np.float64], joint_targets: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], mujoco.mjtState]:
+        mocap = self.helper_mocap(joint_targets)
+        if mocap is None:
+            return ctrl, CTRL_SPEC
+        full = np.concatenate([ctrl, np.broadcast_to(mocap, (*ctrl.shape[:2], 7))], axis=2)
+        return full, HELPER_CTRL_SPEC
 
     def close(self) -> None:
         self._pool.close()
@@ -141,12 +171,13 @@ class Simulator:
         ctrl = self.controls(joint_targets, hand_force)
         state0 = self.initial_state() if initial_state is None else initial_state
         n = ctrl.shape[0]
+        full, spec = self._with_mocap(ctrl, joint_targets)
         state, sens = self._pool.rollout(
             self.model,
             self._datas,
             np.broadcast_to(state0, (n, state0.size)).copy(),
-            ctrl,
-            control_spec=mujoco.mjtState.mjSTATE_CTRL,
+            full,
+            control_spec=spec,
         )
         return self._result(state, sens, ctrl)
 
@@ -160,6 +191,7 @@ class Simulator:
         ctrl = self.controls(joint_targets, hand_force)
         state0 = self.initial_state() if initial_state is None else initial_state
         n, t, _ = ctrl.shape
+        full, spec = self._with_mocap(ctrl, joint_targets)
         state = np.empty((n, t, self._nstate))
         sens = np.empty((n, t, self.model.nsensordata))
         d = mujoco.MjData(self.model)
@@ -167,7 +199,7 @@ class Simulator:
             mujoco.mj_resetData(self.model, d)
             mujoco.mj_setState(self.model, d, state0, STATE_SPEC)
             for k in range(t):
-                d.ctrl[:] = ctrl[i, k]
+                mujoco.mj_setState(self.model, d, full[i, k], spec)
                 mujoco.mj_step(self.model, d)
                 mujoco.mj_getState(self.model, d, state[i, k], STATE_SPEC)
                 sens[i, k] = d.sensordata

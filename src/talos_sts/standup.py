@@ -52,7 +52,9 @@ class StandUpConfig:
     settle_s: float = 1.0
     cost_dt: float = 0.01
     k: CostWeights = field(default_factory=CostWeights)
-    peak_force_limit: float | None = None  # [N] per hand, a linear constraint on the weights
+    # [N] per hand; None: the helper's capacity (scene.helper.capacity_per_hand_N). The
+    # smaller of the two bounds every weight, and so the pull (see StandUpProblem).
+    peak_force_limit: float | None = None
     require_stand: bool = False  # the stand-up success margin as a nonlinear constraint
     # Robust design (beyond the paper): every candidate pull is also simulated at these
     # strength factors and time shifts [s] (all combinations, one batch), and J is their
@@ -129,9 +131,19 @@ class StandUpProblem(BatchProblem):
         self.stride = max(1, round(cfg.cost_dt / dt))
         self.desired_head = scene.head_pos_at(scene.standing_qpos)
         self.dim = cfg.m * (2 if cfg.per_hand else 1)
+        # The pull is a convex combination of the weights (normalised RBFs: Φ_j >= 0, Σ Φ_j
+        # = 1), so bounding every weight by the helper's capacity bounds the pull for every
+        # solver, the GA's and CMA-ES's too, with no penalty that could be traded away.
+        self.capacity = scene.config.helper.capacity_per_hand_N
+        self.peak_limit = min(self.capacity, cfg.peak_force_limit or np.inf)
+        if cfg.lower >= self.peak_limit:
+            raise ConfigError(
+                f"problem.lower {cfg.lower} N leaves no room under the peak limit "
+                f"{self.peak_limit:g} N (the helper's capacity or problem.peak_force_limit)"
+            )
         self.lower = np.full(self.dim, cfg.lower)
-        self.upper = np.full(self.dim, cfg.upper)
-        self.x0 = np.full(self.dim, cfg.x0)
+        self.upper = np.full(self.dim, min(cfg.upper, self.peak_limit))
+        self.x0 = np.clip(np.full(self.dim, cfg.x0), self.lower, self.upper)
         self.n_constraints = 1 if cfg.require_stand else 0
         if cfg.peak_force_limit is not None:
             # f(x_k) = Φ(x_k) w <= limit at 101 phase samples, per hand: linear in w.

@@ -27,7 +27,13 @@ DRIVEN_JOINTS: tuple[str, ...] = tuple(
     + ["torso_2_joint"]
     + [f"arm_{s}_{i}_joint" for s in ("left", "right") for i in (1, 2, 3, 4)]
 )
+ARM_JOINTS = tuple(f"arm_{s}_{i}_joint" for s in ("left", "right") for i in (2, 4))
 FORCE_COLUMNS = ("time", "force_left", "force_right")
+# World-frame components of the pull per hand [N], written beside the magnitudes by `optimize`
+# (informative: a replay reads the magnitudes and the scene sets the direction).
+FORCE_COMPONENT_COLUMNS = tuple(
+    f"force_{s}_{c}" for s in ("left", "right") for c in ("forward", "up")
+)
 
 
 @dataclass(frozen=True)
@@ -146,11 +152,12 @@ def read_force_csv(path: Path) -> ForceProfile:
     header, data = _read_csv(Path(path))
     cols = {name: i for i, name in enumerate(header)}
     missing = [c for c in FORCE_COLUMNS if c not in cols]
-    extra = [c for c in header if c not in (*FORCE_COLUMNS, "phase")]
+    extra = [c for c in header if c not in (*FORCE_COLUMNS, "phase", *FORCE_COMPONENT_COLUMNS)]
     if missing or extra:
         raise TrajectoryError(
             f"{path}: force CSV columns must be {', '.join(FORCE_COLUMNS)} (and optionally "
-            f"phase); missing {missing or 'none'}, unexpected {extra or 'none'}"
+            f"phase and the world components {', '.join(FORCE_COMPONENT_COLUMNS)}); "
+            f"missing {missing or 'none'}, unexpected {extra or 'none'}"
         )
     return ForceProfile(
         data[:, cols["time"]],
@@ -188,6 +195,29 @@ def _write_csv(path: Path, header: Sequence[str], data: NDArray[np.float64]) -> 
         w.writerows([[repr(float(v)) for v in row] for row in data])
 
 
+def held_by_helper(scene: TalosScene, traj: JointTrajectory) -> JointTrajectory:
+    """``traj`` with TALOS's arms held by the helper in front (scenes whose pull is the
+    helper's): shoulders aimed at the helper's shoulders, elbows at the scene's elbow flexion.
+    A demonstration's own arm angles are replaced: the hands are held, so the helper, not the
+    human's arm swing, decides where they go. Other scenes get ``traj`` unchanged."""
+    if not scene.has_helper:
+        return traj
+    from talos_sts.helper import aim_along
+
+    missing = [n for n in ARM_JOINTS if n not in traj.joint_names]
+    if missing:
+        raise TrajectoryError(f"trajectory {traj.source}: missing arm joints {', '.join(missing)}")
+    values = aim_along(
+        scene.model,
+        traj.joint_names,
+        traj.values,
+        scene.config.helper,
+        (scene.seated_head_height, scene.standing_head_height),
+        math.radians(scene.config.seated_elbow_flexion_deg),
+    )
+    return JointTrajectory(traj.time, traj.joint_names, values, source=traj.source)
+
+
 def _smoothstep5(u: NDArray[np.float64]) -> NDArray[np.float64]:
     """Minimum-jerk blend 0 -> 1 on u in [0, 1] (zero velocity and acceleration at the ends)."""
     u = np.clip(u, 0.0, 1.0)
@@ -207,9 +237,10 @@ def builtin_standup(
 
     Sagittal human-style angles [deg] through four key poses at fractions of ``duration`` [s]:
     seated (0), trunk leaning forward with the hips flexed a further ``lean_hip_deg`` and the
-    trunk ``lean_trunk_deg`` from vertical (``seat_off``), half-way up (knee 45, hip 60), standing
-    (1.0); minimum-jerk blends between them. The arms keep their seated reach. This is a plain
-    kinematic path, not a human recording; with no pull TALOS falls back onto the seat.
+    trunk ``lean_trunk_deg`` from vertical (``seat_off``), half-way up (knee 45, hip 60),
+    standing (1.0); minimum-jerk blends between them. The arms keep their seated reach (with a
+    helper they stay aimed at the helper, :func:`held_by_helper`). This is a plain kinematic
+    path, not a human recording.
     """
     cfg = scene.config
     seated = scene.targets_of(scene.seated_qpos)
@@ -245,4 +276,4 @@ def builtin_standup(
     )
     names = tuple(sag)
     values = np.column_stack([sag[n] for n in names])
-    return JointTrajectory(t, names, values, source="builtin stand-up")
+    return held_by_helper(scene, JointTrajectory(t, names, values, source="builtin stand-up"))
