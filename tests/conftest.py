@@ -30,6 +30,13 @@ def scene_v1() -> TalosScene:
 
 
 @pytest.fixture(scope="session", params=["v2", "v1"])
-def any_scene(request: pytest.FixtureRequest, scene: TalosScene, scene_v1: TalosScene) -> TalosScene:
+def any_scene(
+    request: pytest.FixtureRequest, scene: TalosScene, scene_v1: TalosScene
+) -> TalosScene:
     """Each robot version in turn."""
     return scene if request.param == "v2" else scene_v1
+
+
+@pytest.fixture(scope="session")
+def sim_v1(scene_v1: TalosScene) -> Simulator:
+    return Simulator(scene_v1)

@@ -78,8 +78,22 @@ def test_optimize_writes_its_files_and_takes_solver_options(tmp_path: Path) -> N
     assert data["problem"]["settle_s"] == 0.2
     assert len(data["joint_torques"]) == 32 and "torque" in data["torque_note"]
     assert data["robustness"]["replays"] == 10 and len(data["robustness"]["checks"]) == 10
+    header = (out / "force_profile.csv").read_text().split("\n", 1)[0].split(",")
+    assert header == ["time", "phase", "force_left", "force_right", "force_left_forward"] + [
+        "force_left_up",
+        "force_right_forward",
+        "force_right_up",
+    ]
     force = np.loadtxt(out / "force_profile.csv", delimiter=",", skiprows=1)
-    assert force.shape[1] == 4 and np.all(force[:, 2:] >= 0)
+    assert force.shape[1] == 8 and np.all(force[:, 2:] >= 0)
+    helper = data["helper"]
+    assert helper["capacity_per_hand_N"] == 150.0 and helper["robot"] == "TALOS v2"
+    assert helper["peak_N"]["left"] <= helper["capacity_per_hand_N"]
+    assert helper["over_capacity"] is False and helper["min_forward_component"] >= 0
+    assert set(helper["impulse_split_Ns"]["left"]) == {"forward", "up", "down"}
+    npz = np.load(out / "sensors.npz")
+    assert npz["hand_force"].shape == (npz["time"].size, 2)
+    assert npz["pull_left_dir"].shape == npz["hand_force_world"][:, 0].shape
 
 
 @pytest.mark.parametrize(

@@ -21,7 +21,9 @@ def _urdf(variant: str) -> ET.Element:
 
 
 def test_model_mass_equals_the_urdf_mass(any_scene):
-    urdf_mass = sum(float(m.get("value")) for m in _urdf(any_scene.config.urdf_variant).iter("mass"))
+    urdf_mass = sum(
+        float(m.get("value")) for m in _urdf(any_scene.config.urdf_variant).iter("mass")
+    )
     assert any_scene.robot_mass == pytest.approx(urdf_mass, abs=0.1)
 
 

@@ -40,12 +40,13 @@ def test_rollouts_are_deterministic_across_calls_and_thread_counts(scene, sim):
     assert np.array_equal(a.sensordata, c.sensordata)
 
 
-def test_pull_acts_along_the_forearm_as_the_arm_moves(scene, sim):
+def test_the_forearm_pull_turns_with_the_forearm_as_the_arm_moves(scene_v1, sim_v1):
+    scene = scene_v1
     steps = 300
     targets = _hold(scene, scene.seated_qpos, steps)
     elbow = scene.joint_index("arm_left_4_joint")
     targets[:, elbow] = np.linspace(-0.3, -1.5, steps)
-    r = sim.rollout(targets, np.full((steps, 2), 30.0))
+    r = sim_v1.rollout(targets, np.full((steps, 2), 30.0))
     direction = scene.sensor(r.sensordata[0], "pull_left_dir")
     hand = scene.sensor(r.sensordata[0], "hand_left_pos")
     # the pull direction turned with the forearm (by about the elbow's travel) ...
@@ -54,6 +55,17 @@ def test_pull_acts_along_the_forearm_as_the_arm_moves(scene, sim):
     # ... and the actuator force is the commanded magnitude
     assert scene.sensor(r.sensordata[0], "pull_left_force")[-1, 0] == pytest.approx(30.0)
     assert np.all(np.isfinite(hand))
+
+
+def test_the_helpers_pull_keeps_the_planned_direction_as_the_arm_moves(scene, sim):
+    steps = 300
+    targets = _hold(scene, scene.seated_qpos, steps)
+    targets[:, scene.joint_index("arm_left_4_joint")] = np.linspace(-0.3, -1.5, steps)
+    r = sim.rollout(targets, np.full((steps, 2), 30.0))
+    direction = scene.sensor(r.sensordata[0], "pull_left_dir")
+    planned = scene.pull_plan(targets).directions
+    assert direction == pytest.approx(planned, abs=1e-9)
+    assert scene.sensor(r.sensordata[0], "pull_left_force")[-1, 0] == pytest.approx(30.0)
 
 
 def test_bad_controls_raise_trajectory_errors(scene, sim):

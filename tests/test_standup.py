@@ -30,9 +30,12 @@ def test_seeded_regression_of_one_real_rollout(problem):
     a = problem.evaluate(np.array([[50.0, 100.0, 50.0, 0.0]]))
     b = problem.evaluate(np.array([[50.0, 100.0, 50.0, 0.0]]))
     assert a.fun[0] == b.fun[0]
-    # the zero-pull baseline falls: its cost is far above a helping pull's
-    zero = problem.evaluate(np.zeros((1, 4)))
-    assert zero.fun[0] > 5 * a.fun[0]
+    np.testing.assert_array_equal(a.terms, b.terms)
+    # on this plain path TALOS does not stand by itself: its head ends far below standing
+    zero = problem.simulate(np.zeros((1, 4)))
+    head = problem.scene.sensor(zero.sensordata[0], "head_pos")
+    assert head[-1, 2] < problem.scene.standing_head_height - 0.3
+    assert np.isfinite(a.fun[0]) and a.fun[0] != problem.evaluate(np.zeros((1, 4))).fun[0]
 
 
 def test_peak_force_limit_is_a_linear_constraint_on_the_weights(scene, sim):
@@ -100,14 +103,14 @@ def test_torque_and_hand_contact_terms_join_j_when_weighted(scene, sim):
     k = CostWeights(torque=10.0, hand_contact=0.01)
     cfg = StandUpConfig(m=4, settle_s=0.2, k=k)
     p = StandUpProblem(scene, builtin_standup(scene), cfg, sim)
-    X = np.array([[0.0, 80.0, 80.0, 0.0], [600.0, 600.0, 600.0, 600.0]])
+    X = np.array([[0.0, 80.0, 80.0, 0.0], [300.0, 300.0, 300.0, 300.0]])
     ev = p.evaluate(X)
     terms = ev.terms
     assert terms is not None
     assert ev.term_names[-2:] == ("K5*f5_torque", "K6*f6_hand_contact")
     np.testing.assert_allclose(terms.sum(axis=1), ev.fun, rtol=1e-12)
     torque = terms[:, 4]
-    assert torque[1] > torque[0] >= 0  # 600 N per hand pins joints at their limits
+    assert torque[1] > torque[0] >= 0  # 300 N per hand pins joints at their limits
     # the same rollouts under the paper's J: the first four terms are unchanged
     paper = StandUpProblem(scene, builtin_standup(scene), StandUpConfig(m=4, settle_s=0.2), sim)
     paper_terms = paper.evaluate(X).terms

@@ -18,9 +18,13 @@ def test_recomputed_torques_equal_mujocos_actuator_forces_step_by_step(scene, si
     m = scene.model
     d = mujoco.MjData(m)
     mujoco.mj_setState(m, d, sim.initial_state(), STATE_SPEC)
+    times = np.arange(1, 301, dtype=np.float64) * m.opt.timestep
+    mocap = sim.helper_mocap(builtin_standup(scene).targets_at(scene, times))
+    assert mocap is not None
     recorded = []
     for k in range(result.ctrl.shape[1]):
         d.ctrl[:] = result.ctrl[0, k]
+        d.mocap_pos[0], d.mocap_quat[0] = mocap[k, :3], mocap[k, 3:]
         mujoco.mj_step(m, d)
         recorded.append(d.actuator_force[: scene.n_joints].copy())
     np.testing.assert_allclose(tau, np.array(recorded)[1:], rtol=0, atol=1e-6)
@@ -46,4 +50,4 @@ def test_a_pull_of_600_n_drives_joints_to_their_limits_and_is_reported(scene, si
     )
     assert summary_line(usage).startswith(f"at the torque limit: {hot[0].joint}")
     torso = next(u for u in usage if u.joint == "torso_2_joint")
-    assert torso.limit == 78.0
+    assert torso.limit == scene.torque_limits[scene.joint_index("torso_2_joint")] == 200.0

@@ -197,7 +197,7 @@ def summarize_pull(
         impulse_Ns=tuple(float(v) for v in force.sum(axis=0) * dt),  # type: ignore[arg-type]
         forward_Ns=tuple(float(v) for v in world[:, :, 0].sum(axis=0) * dt),  # type: ignore[arg-type]
         up_Ns=tuple(float(v) for v in np.clip(world[:, :, 2], 0, None).sum(axis=0) * dt),  # type: ignore[arg-type]
-        down_Ns=tuple(float(v) for v in -np.clip(world[:, :, 2], None, 0).sum(axis=0) * dt),  # type: ignore[arg-type]
+        down_Ns=tuple(float(v) for v in np.clip(-world[:, :, 2], 0, None).sum(axis=0) * dt),  # type: ignore[arg-type]
         min_forward=float(fwd.min()) if fwd.size else 1.0,
         capacity_per_hand_N=float(capacity_per_hand_N),
     )

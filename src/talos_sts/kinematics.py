@@ -77,7 +77,7 @@ def aim_arms(
     model: mujoco.MjModel,
     targets: Mapping[str, float],
     point_xz: tuple[float, float] | NDArray[np.float64],
-    iterations: int = 4,
+    iterations: int = 6,
     data: mujoco.MjData | None = None,
 ) -> dict[str, float]:
     """Joint angles ``targets`` with both shoulders' flexion set so that each arm's line from

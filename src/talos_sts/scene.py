@@ -571,6 +571,7 @@ def build_scene(config: SceneConfig | None = None) -> TalosScene:
             arms = {k: v for k, v in standing_targets.items() if k.startswith("arm_")}
             ankle_offset = _balanced_ankle_offset(model, config, arms)
             standing_targets = {**standing_joint_targets(config, ankle_offset), **arms}
+        standing_targets = aim_arms(model, standing_targets, h.shoulder_end_m)
     seated = feet_fixed_qpos(model, seated_targets)
     standing = feet_fixed_qpos(model, standing_targets)
 
