@@ -10,6 +10,7 @@ ignored), the format ``talos-sts optimize`` writes as ``force_profile.csv``.
 from __future__ import annotations
 
 import csv
+import io
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -19,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from talos_sts.errors import TrajectoryError
+from talos_sts.motion.types import read_text
 from talos_sts.sagittal import talos_targets_from_sagittal
 from talos_sts.scene import TalosScene
 
@@ -160,22 +162,35 @@ def read_force_csv(path: Path) -> ForceProfile:
 
 
 def _read_csv(path: Path) -> tuple[list[str], NDArray[np.float64]]:
+    """Header and numbers of a CSV; ``#`` lines are comments.
+
+    Bytes are decoded by :func:`talos_sts.motion.types.decode_text` (UTF-8, else Latin-1 with a
+    warning, binary refused) so that a spreadsheet's ANSI export or a wrong file gives a
+    :class:`TrajectoryError`, never a ``UnicodeDecodeError``.
+    """
+    fix = "Write a text CSV: a header row, then one row of numbers per sample"
+    text = read_text(Path(path), "CSV", fix, error=TrajectoryError)
     try:
-        with path.open(newline="") as f:
-            rows = [r for r in csv.reader(f) if r and not r[0].startswith("#")]
-    except OSError as exc:
-        raise TrajectoryError(f"cannot read {path}: {exc.strerror}") from exc
+        rows = [
+            r for r in csv.reader(io.StringIO(text, newline="")) if r and not r[0].startswith("#")
+        ]
+    except csv.Error as exc:
+        raise TrajectoryError(f"{path}: not readable as CSV ({exc}). {fix}") from exc
     if len(rows) < 2:
         raise TrajectoryError(f"{path}: needs a header row and at least one data row")
     header = [h.strip() for h in rows[0]]
+    for number, row in enumerate(rows[1:], start=2):
+        if len(row) != len(header):
+            raise TrajectoryError(
+                f"{path}: data row {number} has {len(row)} cells, the header {len(header)}; "
+                "every row must have one cell per header column"
+            )
     try:
         data = np.array([[float(x) for x in r] for r in rows[1:]], dtype=float)
     except ValueError as exc:
         raise TrajectoryError(
             f"{path}: non-numeric value ({exc}); every cell must be a number"
         ) from exc
-    if data.ndim != 2 or data.shape[1] != len(header):
-        raise TrajectoryError(f"{path}: every row must have {len(header)} cells like the header")
     return header, data
 
 

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from talos_sts.motion.types import ANGLE_NAMES, JointAngles, motion_file_error
+from talos_sts.motion.types import ANGLE_NAMES, JointAngles, motion_file_error, read_text
 
 log = logging.getLogger(__name__)
 
@@ -55,14 +55,19 @@ def read_angles_csv(path: Path | str, *, radians: bool = False) -> JointAngles:
     path = Path(path)
     if not path.is_file():
         raise motion_file_error(path, "no such file", "Check the path")
-    text = path.read_text(encoding="utf-8-sig", errors="replace")
+    text = read_text(path, "angles CSV", "Write the angles as a text CSV (time,ankle,knee,...)")
     lines = [line for line in text.splitlines() if line.strip()]
     if not lines:
         raise motion_file_error(
             path, "the file is empty", "Write a header row 'time,ankle,knee,...' and data"
         )
     delimiter = _delimiter(lines[0])
-    rows = list(csv.reader(lines, delimiter=delimiter))
+    try:
+        rows = list(csv.reader(lines, delimiter=delimiter))
+    except csv.Error as exc:
+        raise motion_file_error(
+            path, f"not readable as CSV ({exc})", "Write a plain CSV table of angles"
+        ) from exc
     header = [_column_key(cell) for cell in rows[0]]
     index = {name: header.index(name) for name in _COLUMNS if name in header}
     missing = [name for name in _COLUMNS if name not in index]

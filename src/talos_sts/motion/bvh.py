@@ -30,7 +30,7 @@ from typing import Final
 
 import numpy as np
 
-from talos_sts.motion.types import Motion, motion_file_error
+from talos_sts.motion.types import Motion, motion_file_error, read_text
 
 log = logging.getLogger(__name__)
 
@@ -225,7 +225,7 @@ def read_bvh(path: Path | str, *, scale: float | str = 0.01) -> Motion:
     path = Path(path)
     if not path.is_file():
         raise motion_file_error(path, "no such file", "Check the path")
-    text = path.read_text(encoding="utf-8-sig", errors="replace")
+    text = read_text(path, "BVH", _FIX)
     lines = text.splitlines()
     first = next((line.strip() for line in lines if line.strip()), "")
     if first != "HIERARCHY":

@@ -74,7 +74,13 @@ from typing import Any, Final
 import numpy as np
 
 from talos_sts.errors import ConfigError, MotionFileError
-from talos_sts.motion.types import ANGLE_NAMES, POINT_KINDS, Motion, motion_file_error
+from talos_sts.motion.types import (
+    ANGLE_NAMES,
+    POINT_KINDS,
+    Motion,
+    motion_file_error,
+    read_text,
+)
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -449,7 +455,10 @@ def load_landmark_map(path: Path | str, *, base: LandmarkMap | None = None) -> L
     if not path.is_file():
         raise ConfigError(f"{path}: no such landmark map file")
     try:
-        document: dict[str, Any] = tomllib.loads(path.read_text(encoding="utf-8"))
+        text = read_text(
+            path, "TOML landmark map", "Write the map as a text file", error=ConfigError
+        )
+        document: dict[str, Any] = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML ({exc})") from exc
     unknown = sorted(set(document) - {"mode", "landmarks"})

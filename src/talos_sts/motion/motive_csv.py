@@ -31,6 +31,7 @@ stays None and the vertical is found from the data.
 from __future__ import annotations
 
 import csv
+import io
 import logging
 import math
 from pathlib import Path
@@ -44,6 +45,7 @@ from talos_sts.motion.types import (
     length_scale,
     motion_file_error,
     number_table,
+    read_text,
 )
 
 log = logging.getLogger(__name__)
@@ -103,8 +105,11 @@ def read_motive_csv(path: Path | str, *, unlabeled: bool = False) -> Motion:
     path = Path(path)
     if not path.is_file():
         raise motion_file_error(path, "no such file", "Check the path")
-    with path.open(newline="", encoding="utf-8-sig") as handle:
-        rows = list(csv.reader(handle))
+    text = read_text(path, "Motive CSV", _FIX_EXPORT)
+    try:
+        rows = list(csv.reader(io.StringIO(text, newline="")))
+    except csv.Error as exc:
+        raise motion_file_error(path, f"not readable as CSV ({exc})", _FIX_EXPORT) from exc
     if not rows or not rows[0] or rows[0][0].strip() != "Format Version":
         first = ",".join(rows[0])[:60] if rows else ""
         raise motion_file_error(

@@ -31,6 +31,7 @@ from talos_sts.motion.types import (
     length_scale,
     motion_file_error,
     number_table,
+    read_text,
 )
 
 log = logging.getLogger(__name__)
@@ -56,7 +57,7 @@ def read_trc(path: Path | str) -> Motion:
     path = Path(path)
     if not path.is_file():
         raise motion_file_error(path, "no such file", "Check the path")
-    text_all = path.read_text(encoding="utf-8-sig", errors="replace")
+    text_all = read_text(path, "TRC", _FIX_EXPORT)
     text_ends_with_newline = text_all.endswith("\n")
     lines = text_all.splitlines()
     if not lines or not lines[0].startswith("PathFileType"):

@@ -21,7 +21,7 @@ from typing import Final
 
 import numpy as np
 
-from talos_sts.errors import MotionFileError
+from talos_sts.errors import MotionFileError, TalosStsError
 
 log = logging.getLogger(__name__)
 
@@ -56,6 +56,60 @@ def motion_file_error(path: Path | str | None, problem: str, fix: str) -> Motion
     """Build the error every reader raises: ``"<file>: <problem>. <how to fix it>"``."""
     where = str(path) if path is not None else "<motion data>"
     return MotionFileError(f"{where}: {problem}. {fix}")
+
+
+#: Share of control characters (other than tab, CR, LF, FF) above which bytes are not text.
+_BINARY_CONTROL_SHARE: Final[float] = 0.01
+
+
+def decode_text(
+    data: bytes,
+    path: Path | str | None,
+    what: str,
+    fix: str,
+    *,
+    error: type[TalosStsError] = MotionFileError,
+) -> str:
+    """Text of a file's bytes: UTF-8 (a BOM is dropped), else Latin-1 with a logged warning.
+
+    Windows exporters (Motive, Vicon, Excel) write the lab's ANSI code page, so a degree sign
+    or an accented take name must not stop the read; Latin-1 decodes any byte, which is why
+    binary junk has to be refused first (NUL bytes, or control characters text never holds),
+    with ``error`` (the caller's own exception) naming ``what`` was expected and ``fix``.
+    """
+    where = str(path) if path is not None else "<data>"
+    sample = data[:65536]
+    controls = sum(1 for byte in sample if byte < 32 and byte not in (9, 10, 12, 13))
+    if b"\x00" in sample or (sample and controls > _BINARY_CONTROL_SHARE * len(sample)):
+        raise error(
+            f"{where}: this is binary data, not a {what} text file ({controls} control bytes "
+            f"in the first {len(sample)}). {fix}"
+        )
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        log.warning(
+            "%s: not UTF-8 (byte 0x%02x at offset %d); read as Latin-1 (Windows export?)",
+            where,
+            data[exc.start],
+            exc.start,
+        )
+        return data.decode("latin-1")
+
+
+def read_text(
+    path: Path,
+    what: str,
+    fix: str,
+    *,
+    error: type[TalosStsError] = MotionFileError,
+) -> str:
+    """A text file's contents via :func:`decode_text`; an unreadable file raises ``error``."""
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise error(f"{path}: cannot read the file ({exc.strerror}). Check the path") from exc
+    return decode_text(data, path, what, fix, error=error)
 
 
 def number_table(
