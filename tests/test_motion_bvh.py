@@ -167,10 +167,10 @@ def test_cmu_style_skeleton_gives_joint_angles_through_the_landmark_table(tmp_pa
     # Thigh flexed 35 degrees with a vertical pelvis (Hips -> Spine): hip 35; knee 60.
     np.testing.assert_allclose(np.degrees(angles.knee), 60.0, atol=0.5)
     np.testing.assert_allclose(np.degrees(angles.hip), 35.0, atol=0.5)
-    # Trunk = pelvis centre (mean hip joints, 15 cm below Spine) -> Neck, which leans 20
+    # Trunk = the midline pelvis point (Hips, 10 cm below Spine) -> Neck, which leans 20
     # degrees forward about the Spine joint.
     lean = math.radians(20)
-    expected_trunk = math.degrees(math.atan2(40 * math.sin(lean), 15 + 40 * math.cos(lean)))
+    expected_trunk = math.degrees(math.atan2(40 * math.sin(lean), 10 + 40 * math.cos(lean)))
     np.testing.assert_allclose(np.degrees(angles.trunk), expected_trunk, atol=0.5)
 
 

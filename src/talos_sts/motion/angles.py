@@ -28,8 +28,13 @@ hip        flexion +: pelvis tilt - thigh tilt. Pelvis tilt (anterior +) is the 
            without ASIS/PSIS it is the tilt of pelvis centre -> lower spine (BVH ``Spine``,
            Motive ``Ab``); without those it is the trunk tilt (then the hip angle includes the
            lumbar flexion, and a note says so).
-trunk      forward lean from vertical +: tilt of pelvis centre -> top of the trunk (mean of C7
-           and CLAV, or either, or the neck, or mid-shoulders). Midline: the same on both sides.
+trunk      forward lean from vertical +: tilt of the trunk base -> top of the trunk (mean of C7
+           and CLAV, or either, or the neck, or mid-shoulders). The trunk base is the midline
+           pelvis point when the file has one (OpenSim/OpenCap ``Pelvis`` origin, Motive
+           ``Hip`` bone, BVH ``Hips`` root): the trunk pivots on the pelvis, above and ahead
+           of the hip joints. Without one it is the pelvis centre (mean hip joint centres).
+           On the OpenCap joint-centre recording the hip-joint line leans 8 degrees forward
+           in upright standing, the ``Pelvis`` line 0. Midline: the same on both sides.
 shoulder   flexion (arm raised forward) +: trunk tilt - upper-arm tilt (upper arm = shoulder -
            elbow, so a hanging arm on an upright trunk reads 0 and an arm held horizontally
            forward 90 degrees).
@@ -471,6 +476,13 @@ def compute_angles(
         pelvis = match.position(motion, "pelvis")
     else:
         pelvis = np.full((n, 3), np.nan)
+    # The midline pelvis point is the trunk's own base (see the module docstring); the hip
+    # joint centres sit below and behind it, so the line from them leans forward when upright.
+    if match.has("pelvis"):
+        trunk_base = match.position(motion, "pelvis")
+        notes.append("trunk base: midline pelvis point")
+    else:
+        trunk_base = pelvis
     trunk_source = match.first(TRUNK_TOP.alternatives)
     if trunk_source is not None:
         trunk_top = np.mean(np.stack([match.position(motion, lm) for lm in trunk_source]), axis=0)
@@ -478,7 +490,7 @@ def compute_angles(
     else:
         trunk_top = np.full((n, 3), np.nan)
     has_trunk = trunk_source is not None and (bool(available_hips) or match.has("pelvis"))
-    trunk = _unwrap(plane.tilt(trunk_top - pelvis)) if has_trunk else None
+    trunk = _unwrap(plane.tilt(trunk_top - trunk_base)) if has_trunk else None
 
     offset = math.radians(config.pelvis_tilt_offset_deg)
     results: dict[str, dict[str, np.ndarray | None]] = {}

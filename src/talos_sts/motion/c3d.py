@@ -64,16 +64,39 @@ def _expected_size(path: Path) -> int | None:
     come back as garbage), so the readers check the length themselves: header block words
     give the parameter block, the data start, the point and analog counts, the frame range
     and the scale (negative = 4-byte floats, positive = 2-byte integers).
+
+    Raises:
+        MotionFileError: the header block is inconsistent (a parameter section outside the
+            file, an unknown processor type, data before the parameters): ezc3d is never
+            handed such bytes, since it can fail on them in ways Python cannot catch.
     """
+    size = path.stat().st_size
     with path.open("rb") as handle:
         head = handle.read(512)
         if len(head) < 512:
-            return None
-        handle.seek((head[0] - 1) * 512)
+            raise motion_file_error(
+                path,
+                f"too short for a C3D file ({len(head)} bytes; the header is 512)",
+                _FIX_EXPORT,
+            )
+        param_block = head[0]
+        if param_block < 2 or (param_block - 1) * 512 + 4 > size:
+            raise motion_file_error(
+                path,
+                f"the header puts the parameter section at block {param_block}, outside the "
+                f"file ({size} bytes)",
+                _FIX_EXPORT,
+            )
+        handle.seek((param_block - 1) * 512)
         param_head = handle.read(4)
-    if len(param_head) < 4:
-        return None
     processor = param_head[3] - 83  # 1 Intel, 2 DEC, 3 MIPS (big endian)
+    if processor not in (1, 2, 3):
+        raise motion_file_error(
+            path,
+            f"the parameter section names processor type {param_head[3]} (C3D knows 84, 85, "
+            "86): the header or the parameters are damaged",
+            _FIX_EXPORT,
+        )
     endian = ">" if processor == 3 else "<"
     points, analogs, first, last = struct.unpack(endian + "4H", head[2:10])
     scale_bytes = head[12:16]
@@ -82,7 +105,14 @@ def _expected_size(path: Path) -> int | None:
     else:
         negative = struct.unpack(endian + "f", scale_bytes)[0] < 0.0
     data_start = struct.unpack(endian + "H", head[16:18])[0]
-    if last < first or data_start < 1:
+    if data_start <= param_block:
+        raise motion_file_error(
+            path,
+            f"the header puts the data (block {data_start}) before the end of the parameter "
+            f"section (block {param_block})",
+            _FIX_EXPORT,
+        )
+    if last < first:
         return None
     width = 4 if negative else 2
     frames = last - first + 1

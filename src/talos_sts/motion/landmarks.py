@@ -20,6 +20,18 @@ has an ordered list of candidate point names; the first candidate present in the
   ``r_mknee_study``, ``r_ankle_study``, ``r_calc_study``, ``r_toe_study``,
   ``r_shoulder_study``, ``r_lelbow_study``, ``r_lwrist_study``, ``C7_study``, ``RHJC_study``
   (also without ``_study``), and OpenPose key points (``RHip``, ``RKnee``, ``RBigToe``...);
+* OpenCap's lab (Vicon) marker set without the ``_study`` suffix: ``r.ASIS``, ``L.PSIS``,
+  ``r_knee`` + ``r_mknee``, ``r_ankle`` + ``r_mankle``, ``r_calc``, ``r_toe`` (``r_5meta``
+  without it), ``R_Shoulder``, ``R_elbow_lat`` + ``R_elbow_med``, ``R_wrist_radius`` +
+  ``R_wrist_ulna``, ``C7``;
+* Plug-in Gait with medial markers (``LKNM``/``LMKNE``, ``LMED``/``LMMA``, ``LMELB``) and
+  Helen Hayes (the same lateral names, a single ``SACR`` marker standing for both PSIS);
+* CAST / IOR (Cappozzo 1995, Leardini 2007): ``RASIS``, ``RPSIS``, ``RGT``, ``RLE`` + ``RME``,
+  ``RLM`` + ``RMM``, ``RCA``, ``RFM`` / ``RVM``, ``RAC``, ``RLHE`` + ``RMHE``, ``RUS`` +
+  ``RRS``, ``C7``, ``IJ``, ``PX``;
+* Qualisys sports and gait sets (ISB-style names with separators: ``R_IAS``, ``R_IPS``,
+  ``R_FTC``, ``R_FLE`` + ``R_FME``, ``R_FAL`` + ``R_TAM``, ``R_FCC``, ``R_FM2``/``R_FM5``,
+  ``R_SAE``, ``R_HLE`` + ``R_HME``, ``R_USP`` + ``R_RSP``, ``CV7``, ``SJN``, ``SXS``);
 * BVH skeletons in the CMU / Mixamo style: ``Hips``, ``LeftUpLeg``, ``LeftLeg``,
   ``LeftFoot``, ``LeftToeBase``, ``Spine``, ``Neck``, ``Head``, ``LeftArm``, ``LeftForeArm``,
   ``LeftHand``.
@@ -135,8 +147,17 @@ _SIDED_TEMPLATES: Final[dict[str, tuple[str, ...]]] = {
         "{S}TOE",  # Plug-in Gait
         "{s}_toe_study",  # OpenCap
         "{s}_toe",
+        "{s}_5meta_study",
+        "{s}_5meta",  # OpenCap lab set: 5th metatarsal head when the toe marker is missing
         "{S}FM2",  # Motive Biomech (57)
         "{S}FM1+{S}FM5",
+        "{S}FM5",  # Qualisys, CAST / IOR: first, second and fifth metatarsal heads
+        "{S}FM",
+        "{S}SM",
+        "{S}VM",
+        "{S}MT2",  # Helen Hayes / Qualisys gait variants
+        "{S}MT1+{S}MT5",
+        "{S}MT5",
         "{S}ToeTip",  # Motive Baseline
         "{S}ToeOut+{S}ToeIn",
         "{S}ForefootOut+{S}ForefootIn",
@@ -150,6 +171,9 @@ _SIDED_TEMPLATES: Final[dict[str, tuple[str, ...]]] = {
         "{s}_calc_study",
         "{s}_calc",
         "{S}FCC",
+        "{S}CA",  # CAST / IOR calcaneus
+        "{S}CAL",
+        "{S}HEEL",
         "{S}Heel",
         "{S}HeelBack",
         "{S}.Heel",
@@ -162,9 +186,16 @@ _SIDED_TEMPLATES: Final[dict[str, tuple[str, ...]]] = {
         "{s}_ankle_study",
         "{s}_ankle+{s}_mankle",
         "{s}_ankle",
+        "{S}ANK+{S}MED",  # Plug-in Gait with medial malleolus markers
+        "{S}ANK+{S}MMA",
         "{S}ANK",
+        "{s}_ankle_lat+{s}_ankle_med",
         "{S}FAL+{S}TAM",
         "{S}FAL",
+        "{S}LM+{S}MM",  # CAST / IOR lateral and medial malleoli
+        "{S}LM",
+        "{S}LMAL+{S}MMAL",
+        "{S}LMAL",
         "{S}AnkleOut",
         "{S}Ankle",
         "{S}.Ankle.Lat",
@@ -177,9 +208,16 @@ _SIDED_TEMPLATES: Final[dict[str, tuple[str, ...]]] = {
         "{s}_knee_study",
         "{s}_knee+{s}_mknee",
         "{s}_knee",
+        "{S}KNE+{S}KNM",  # Plug-in Gait with medial knee markers
+        "{S}KNE+{S}MKNE",
         "{S}KNE",
+        "{s}_knee_lat+{s}_knee_med",
         "{S}FLE+{S}FME",
         "{S}FLE",
+        "{S}LE+{S}ME",  # CAST / IOR lateral and medial femoral epicondyles
+        "{S}LE",
+        "{S}LFE+{S}MFE",
+        "{S}LFE",
         "{S}KneeOut",
         "{S}Knee",
         "{S}.Knee.Lat",
@@ -192,7 +230,7 @@ _SIDED_TEMPLATES: Final[dict[str, tuple[str, ...]]] = {
         "{s}_hip",
         "{S}Hip",  # OpenPose key point (and Motive 3 style joint names)
     ),
-    "trochanter": ("{S}FTC", "{S}GTR", "{S}GT", "{S}TRO", "{S}.Trochanter"),
+    "trochanter": ("{S}FTC", "{S}GTR", "{S}GT", "{S}TRO", "{S}Troch", "{S}.Trochanter"),
     "asis": (
         "{S}ASI",
         "{S}ASIS",
@@ -206,6 +244,10 @@ _SIDED_TEMPLATES: Final[dict[str, tuple[str, ...]]] = {
         "{s}.PSIS_study",
         "{S}IPS",
         "Waist{S}Back",
+        # Helen Hayes and some Qualisys sets have one sacral marker: it is the mid-PSIS.
+        "SACR",
+        "SACRUM",
+        "SAC",
     ),
     "shoulder": (
         "{S}SJC",
@@ -215,6 +257,10 @@ _SIDED_TEMPLATES: Final[dict[str, tuple[str, ...]]] = {
         "{S}HGT",
         "{S}SHO",
         "{S}CAJ",
+        "{S}SAE",  # Qualisys: acromion
+        "{S}AC",  # CAST / ISB acromion
+        "{S}ACR",
+        "{S}GH",
         "{S}ShoulderTop",
         "{S}Shoulder@marker",  # OpenPose; Motive's LShoulder bone is the clavicle
         "{s}_shoulder",
@@ -228,9 +274,16 @@ _SIDED_TEMPLATES: Final[dict[str, tuple[str, ...]]] = {
         "{s}_lelbow_study",
         "{s}_lelbow+{s}_melbow",
         "{s}_lelbow",
+        "{S}ELB+{S}MELB",
         "{S}ELB",
+        "{s}_elbow_lat+{s}_elbow_med",  # OpenCap lab (Vicon) set
+        "{s}_elbow_lat",
         "{S}HLE+{S}HME",
         "{S}HLE",
+        "{S}LHE+{S}MHE",  # CAST / ISB humeral epicondyles
+        "{S}LHE",
+        "{S}EL+{S}EM",
+        "{S}EL",
         "{S}ElbowOut",
         "{S}Elbow",
         "{S}.Elbow.Lat",
@@ -243,11 +296,15 @@ _SIDED_TEMPLATES: Final[dict[str, tuple[str, ...]]] = {
         "{s}_lwrist_study",
         "{s}_lwrist+{s}_mwrist",
         "{s}_lwrist",
+        "{s}_wrist_radius+{s}_wrist_ulna",  # OpenCap lab (Vicon) set
+        "{s}_wrist_radius",
         "{S}WRA+{S}WRB",
         "{S}WRA",
         "{S}WRB",
         "{S}USP+{S}RSP",
         "{S}RSP",
+        "{S}US+{S}RS",  # CAST / ISB ulnar and radial styloids
+        "{S}RS",
         "{S}WristOut+{S}WristIn",
         "{S}WristOut",
         "{S}Wrist",
@@ -258,9 +315,9 @@ _MIDLINE_DEFAULTS: Final[dict[str, tuple[str, ...]]] = {
     "pelvis": ("Hip@joint", "Hips", "Pelvis", "midHip", "Hip@marker"),
     "lower_spine": ("Ab@joint", "Spine", "L5", "S1"),
     "t10": ("T10", "TV10", "T8", "TV8", "T12", "TV12"),
-    "sternum": ("STRN", "SXS", "Sternum"),
-    "c7": ("C7", "CV7", "C7_study", "BackTop"),
-    "clavicle": ("CLAV", "SJN", "IJ", "Clavicle"),
+    "sternum": ("STRN", "SXS", "PX", "Sternum", "Chest"),
+    "c7": ("C7", "CV7", "C7_study", "VC7", "BackTop"),
+    "clavicle": ("CLAV", "SJN", "IJ", "IJ_study", "Clavicle"),
     "neck": ("Neck",),
     "head": ("LFHD+RFHD+LBHD+RBHD", "LFHD+RFHD", "Head", "HeadTop", "FHD", "Nose"),
 }
