@@ -5,26 +5,37 @@ from an angles CSV) and returns a :class:`ProcessedDemo`:
 
 1. **Landmarks**: the points the angles need are found (:mod:`talos_sts.motion.landmarks`);
    only those are processed, so a gap in an unused marker does no harm.
-2. **Edges**: frames at the start and end where one of those points is not yet (or no
+2. **Size and outliers**: the body's size (median over frames of the span of those points)
+   must be 0.4-3 m, else the units are wrong (millimetres labelled as metres gives a body
+   1000 times too tall) and :class:`MotionFileError` says so. Samples far outside the body
+   (beyond the point's median distance from its median position by 10 MADs plus twice the
+   body size: a 1e30 from a broken export) or reached by an implausible jump and left by
+   one back (frame-to-frame speed above the median plus 10 MADs and above 5 body sizes
+   per second, for at most 0.1 s) become gaps: they are filled with the other gaps below,
+   logged as a warning and listed in :attr:`ProcessedDemo.outliers`. A point with more than
+   ``max_outlier_fraction`` (20 %) of its samples removed is an error. Angle input gets the
+   same test with pi radians as the size.
+3. **Edges**: frames at the start and end where one of those points is not yet (or no
    longer) seen are trimmed (``trim_edges``).
-3. **Gaps**: interior gaps up to ``max_gap_s`` are filled by cubic (default) or linear
+4. **Gaps**: interior gaps up to ``max_gap_s`` are filled by cubic (default) or linear
    interpolation; a longer gap raises :class:`MotionFileError` naming the point and the times.
-4. **Filter**: zero-lag Butterworth low-pass, order ``filter_order`` (4) at ``cutoff_hz``
+5. **Filter**: zero-lag Butterworth low-pass, order ``filter_order`` (4) at ``cutoff_hz``
    (6 Hz, the usual cut-off for marker data), run forward and backward
    (``scipy.signal.butter`` + ``sosfiltfilt``, the second-order-sections form of
    ``filtfilt``).
-5. **Angles**: per side (:mod:`talos_sts.motion.angles`), then left and right averaged
+6. **Angles**: per side (:mod:`talos_sts.motion.angles`), then left and right averaged
    (``side="mean"``) or one side taken.
-6. **Cycles**: every sit -> stand in the recording. The pelvis height (along the detected up)
+7. **Cycles**: every sit -> stand in the recording. The pelvis height (along the detected up)
    between its 2nd and 98th percentiles defines "seated" (lowest quarter) and "standing"
    (highest quarter); each passage from seated to standing is a rise. Its *onset* is the last
    frame before the rise at which the movement speed - the larger of the pelvis centre's and
    the trunk top's speeds - is below ``onset_fraction`` (5 %) of that rise's peak speed; its
    *end* the first such frame after it; dips below the threshold shorter than
-   ``min_pause_s`` (0.2 s) do not count as a stop. A trunk lean before the pelvis lifts
+   ``min_pause_s`` (0.2 s) do not count as a stop; a rise from onset to end longer than
+   ``max_rise_s`` (30 s) is an error (time in milliseconds read as seconds, a wrong rate). A trunk lean before the pelvis lifts
    (Schenkman's flexion-momentum phase) is therefore part of the rise. For angle input the
    knee angle plays the pelvis height (seated = flexed) and the joint angular speed the speed.
-7. **Selection and time base**: ``cycle`` (0 = first rise) is cut out from onset to end, its
+8. **Selection and time base**: ``cycle`` (0 = first rise) is cut out from onset to end, its
    time restarted at 0, multiplied by ``time_scale`` (2.0 = twice as slow) and resampled every
    ``dt`` seconds of that scaled time by a cubic spline (``dt=None`` keeps the samples).
 
@@ -35,9 +46,11 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Sequence
+import warnings
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import MappingProxyType
 from typing import Final
 
 import numpy as np
@@ -52,6 +65,13 @@ from talos_sts.motion.types import ANGLE_NAMES, JointAngles, Motion, motion_file
 log = logging.getLogger(__name__)
 
 GAP_METHODS: Final[tuple[str, ...]] = ("cubic", "linear")
+#: Plausible span of a human body's landmarks [m]; outside it the length unit is wrong.
+BODY_SIZE_RANGE_M: Final[tuple[float, float]] = (0.4, 3.0)
+_MAD_TO_SIGMA: Final[float] = 1.4826
+_OUTLIER_MADS: Final[float] = 10.0
+_FAR_SIZES: Final[float] = 2.0
+_JUMP_SIZES_PER_S: Final[float] = 5.0
+_MAX_SPIKE_S: Final[float] = 0.1
 SIDE_CHOICES: Final[tuple[str, ...]] = ("mean", *SIDES)
 
 
@@ -76,6 +96,9 @@ class ProcessingConfig:
         time_scale: multiplies the time of the result (> 0; 2.0 = twice as slow).
         dt: resampling step [s] of the (scaled) result; None keeps the samples.
         angles: how the angles are extracted (frame, landmarks, subject).
+        max_outlier_fraction: largest share of one point's samples that outlier removal
+            may turn into gaps (0..1); more is an error.
+        max_rise_s: longest plausible sit-to-stand, onset to end [s]; longer is an error.
     """
 
     max_gap_s: float = 0.2
@@ -93,6 +116,8 @@ class ProcessingConfig:
     time_scale: float = 1.0
     dt: float | None = None
     angles: AngleConfig = field(default_factory=AngleConfig)
+    max_outlier_fraction: float = 0.2
+    max_rise_s: float = 30.0
 
     def __post_init__(self) -> None:
         def positive(name: str, value: float | None, allow_none: bool = False) -> None:
@@ -139,6 +164,15 @@ class ProcessingConfig:
         positive("dt", self.dt, allow_none=True)
         if not isinstance(self.angles, AngleConfig):
             raise ConfigError("angles must be an AngleConfig")
+        if (
+            isinstance(self.max_outlier_fraction, bool)
+            or not isinstance(self.max_outlier_fraction, int | float)
+            or not 0.0 <= self.max_outlier_fraction <= 1.0
+        ):
+            raise ConfigError(
+                f"max_outlier_fraction must be a fraction 0..1, got {self.max_outlier_fraction!r}"
+            )
+        positive("max_rise_s", self.max_rise_s)
 
 
 @dataclass(frozen=True)
@@ -187,6 +221,8 @@ class ProcessedDemo:
         sagittal: per-side angles, frame and landmarks (None for angle input).
         source: the file, if any.
         config: the settings used.
+        outliers: point (or ``angle 'name'``) -> recording times [s] of the samples that
+            outlier removal turned into gaps (then filled); empty when none.
     """
 
     angles: JointAngles
@@ -198,6 +234,9 @@ class ProcessedDemo:
     sagittal: SagittalAngles | None
     source: Path | None
     config: ProcessingConfig
+    outliers: Mapping[str, tuple[float, ...]] = field(
+        default_factory=lambda: MappingProxyType({})
+    )
 
 
 def _runs(missing: np.ndarray) -> list[tuple[int, int]]:
@@ -265,6 +304,143 @@ def fill_gaps(
     flat_out = np.where(missing[:, None], filled, flat)
     result: np.ndarray = flat_out.reshape(array.shape)
     return result
+
+
+def _median_mad(values: np.ndarray) -> tuple[float, float]:
+    median = float(np.median(values))
+    return median, _MAD_TO_SIGMA * float(np.median(np.abs(values - median)))
+
+
+def detect_outliers(
+    time: np.ndarray, values: np.ndarray, *, size: float, max_spike_s: float = _MAX_SPIKE_S
+) -> np.ndarray:
+    """Samples of ``values`` (T,) or (T, k) over ``time`` (T,) that cannot be real, (T,) bool.
+
+    ``size`` is the scale of the signal (the body's size [m] for positions, pi for angles
+    [rad]). A sample is an outlier when it lies further from the signal's median than the
+    median distance plus 10 MADs plus twice ``size``, or when the signal jumps to it and
+    back within ``max_spike_s`` (also at the very start or end) with a speed above both the
+    median plus 10 MADs of the frame-to-frame speed and 5 ``size`` per second. Thresholds
+    are robust statistics of the recording itself, so a fast but real movement, whose speed
+    builds up over frames, is kept. Missing samples (NaN) are not outliers.
+    """
+    array = np.asarray(values, dtype=float)
+    flat = array.reshape(array.shape[0], -1)
+    outliers = np.zeros(flat.shape[0], dtype=bool)
+    with np.errstate(over="ignore", invalid="ignore"):
+        seen = np.flatnonzero(np.all(np.isfinite(flat), axis=1))
+        if seen.size < 3:
+            return outliers
+        positions = flat[seen]
+        distance = np.linalg.norm(positions - np.median(positions, axis=0), axis=1)
+        median, spread = _median_mad(distance)
+        far = ~(distance <= median + _OUTLIER_MADS * spread + _FAR_SIZES * size)
+        outliers[seen[far]] = True
+        seen, positions = seen[~far], positions[~far]
+        if seen.size < 3:
+            return outliers
+        stamps = time[seen]
+        speed = np.linalg.norm(np.diff(positions, axis=0), axis=1) / np.diff(stamps)
+    median, spread = _median_mad(speed)
+    limit = max(median + _OUTLIER_MADS * spread, _JUMP_SIZES_PER_S * size)
+    jumps = np.flatnonzero(speed > limit)  # jump k goes from seen[k] to seen[k + 1]
+    done = -1
+    for position, jump in enumerate(jumps):
+        if jump < done:
+            continue
+        back = None
+        for later in jumps[position + 1 :]:
+            if stamps[later] - stamps[jump + 1] > max_spike_s:
+                break
+            # Back where the signal was before the jump, at a plausible speed from there.
+            step = np.linalg.norm(positions[later + 1] - positions[jump])
+            if step <= limit * (stamps[later + 1] - stamps[jump]):
+                back = int(later)
+                break
+        if back is not None:
+            outliers[seen[jump + 1 : back + 1]] = True
+            done = back + 1
+        elif stamps[jump] - stamps[0] <= max_spike_s:
+            outliers[seen[: jump + 1]] = True  # the recording starts on a spike
+        elif stamps[-1] - stamps[jump + 1] <= max_spike_s:
+            outliers[seen[jump + 1 :]] = True  # the recording ends on one
+            break
+    return outliers
+
+
+def _remove_outliers(
+    time: np.ndarray,
+    values: np.ndarray,
+    *,
+    size: float,
+    name: str,
+    config: ProcessingConfig,
+    source: Path | None,
+    found: dict[str, tuple[float, ...]],
+) -> np.ndarray:
+    """``values`` with its outliers (:func:`detect_outliers`) as NaN; records and logs them."""
+    bad = detect_outliers(time, values, size=size)
+    count = int(np.count_nonzero(bad))
+    if not count:
+        return values
+    fraction = count / bad.size
+    shown = ", ".join(f"{t:.3f}" for t in time[bad][:8]) + (" ..." if count > 8 else "")
+    if fraction > config.max_outlier_fraction:
+        raise motion_file_error(
+            source,
+            f"{name}: {count} of {bad.size} samples ({fraction:.0%}) are outliers (far "
+            f"outside the body or implausible jumps, at {shown} s), more than "
+            f"max_outlier_fraction={config.max_outlier_fraction:.0%}",
+            "Check the labeling and the export of that marker, or map the landmark to "
+            "another marker (landmark map)",
+        )
+    log.warning(
+        "%s: %s: %d outlier sample(s) turned into gaps and filled, at %s s",
+        source,
+        name,
+        count,
+        shown,
+    )
+    found[name] = tuple(float(t) for t in time[bad])
+    cleaned = np.array(values, dtype=float)
+    cleaned[bad] = np.nan
+    return cleaned
+
+
+def body_size(points: Mapping[str, np.ndarray]) -> float:
+    """Median over frames of the largest span (along x, y or z) of the points [their unit].
+
+    The median ignores frames where a spike makes the span absurd. NaN when no frame holds
+    two points.
+    """
+    stacked = np.stack(list(points.values()), axis=1)  # (T, N, 3)
+    with warnings.catch_warnings(), np.errstate(invalid="ignore", over="ignore"):
+        warnings.simplefilter("ignore", category=RuntimeWarning)
+        finite = np.where(np.isfinite(stacked), stacked, np.nan)
+        span = np.nanmax(np.nanmax(finite, axis=1) - np.nanmin(finite, axis=1), axis=1)
+        return float(np.nanmedian(span)) if np.any(np.isfinite(span)) else math.nan
+
+
+def _check_body_size(size: float, motion: Motion) -> None:
+    low, high = BODY_SIZE_RANGE_M
+    if not math.isfinite(size) or low <= size <= high:
+        return
+    if low <= size / 1000.0 <= high:
+        problem = (
+            f"the body is {size:.0f} m tall in metres ({motion.units!r}): these look like "
+            "millimetres labelled as metres"
+        )
+        fix = "Fix the file's length unit (mm) or export it again in metres"
+    elif low <= size * 1000.0 <= high:
+        problem = (
+            f"the body is {size * 1000:.2f} mm tall ({motion.units!r}): these look like "
+            "metres labelled as millimetres"
+        )
+        fix = "Fix the file's length unit (m) or export it again in millimetres"
+    else:
+        problem = f"the body's landmarks span {size:.3g} m, not a human {low}-{high} m"
+        fix = "Check the file's length unit (and scale= for BVH)"
+    raise motion_file_error(motion.source, problem, fix)
 
 
 def lowpass(
@@ -429,8 +605,17 @@ def _finish(
     config: ProcessingConfig,
     source: Path | None,
     sagittal: SagittalAngles | None,
+    outliers: Mapping[str, tuple[float, ...]],
 ) -> ProcessedDemo:
     chosen = _select(cycles, config, source)
+    if chosen.duration > config.max_rise_s:
+        raise motion_file_error(
+            source,
+            f"{chosen.describe()} lasts {chosen.duration:.1f} s, longer than max_rise_s="
+            f"{config.max_rise_s} s (a sit-to-stand takes 1-5 s)",
+            "Check the time unit (milliseconds read as seconds?) and the frame rate in the "
+            "file header, or raise max_rise_s for a very slow rise",
+        )
     if config.crop:
         keep = (full.time >= chosen.onset - 1e-9) & (full.time <= chosen.end + 1e-9)
         cut = JointAngles.from_array(full.time[keep], full.as_array()[keep])
@@ -457,6 +642,7 @@ def _finish(
         sagittal=sagittal,
         source=source,
         config=config,
+        outliers=MappingProxyType(dict(outliers)),
     )
 
 
@@ -494,6 +680,22 @@ def _process_motion(motion: Motion, config: ProcessingConfig) -> ProcessedDemo:
             "Name the markers in a landmark map (load_landmark_map, TOML)",
         )
     points = {name: motion.points[name] for name in used}
+    size = body_size(points)
+    _check_body_size(size, motion)
+    outliers: dict[str, tuple[float, ...]] = {}
+    if math.isfinite(size):
+        points = {
+            name: _remove_outliers(
+                motion.time,
+                xyz,
+                size=size,
+                name=f"point {name!r}",
+                config=config,
+                source=motion.source,
+                found=outliers,
+            )
+            for name, xyz in points.items()
+        }
     start, stop = 0, motion.n_frames
     if config.trim_edges:
         start, stop = _valid_span(motion.time, points, motion.source)
@@ -545,12 +747,26 @@ def _process_motion(motion: Motion, config: ProcessingConfig) -> ProcessedDemo:
             f"min_rise_m={config.min_rise_m} m (or never goes from seated to standing)",
             "Record from seated to standing, or lower min_rise_m",
         )
-    return _finish(full, cycles, config, motion.source, sagittal)
+    return _finish(full, cycles, config, motion.source, sagittal, outliers)
 
 
 def _process_angles(angles: JointAngles, config: ProcessingConfig) -> ProcessedDemo:
     time = angles.time
-    values = angles.as_array()
+    outliers: dict[str, tuple[float, ...]] = {}
+    values = np.column_stack(
+        [
+            _remove_outliers(
+                time,
+                angles.angle(name),
+                size=math.pi,
+                name=f"angle {name!r}",
+                config=config,
+                source=None,
+                found=outliers,
+            )
+            for name in ANGLE_NAMES
+        ]
+    )
     start, stop = 0, angles.n_frames
     if config.trim_edges:
         start, stop = _valid_span(
@@ -589,7 +805,7 @@ def _process_angles(angles: JointAngles, config: ProcessingConfig) -> ProcessedD
             f"{config.min_rise_deg} (or never goes from flexed to extended). Lower min_rise_deg "
             f"or check the angles"
         )
-    return _finish(full, cycles, config, None, None)
+    return _finish(full, cycles, config, None, None, outliers)
 
 
 def process(data: Motion | JointAngles, config: ProcessingConfig | None = None) -> ProcessedDemo:
