@@ -32,9 +32,10 @@ from an angles CSV) and returns a :class:`ProcessedDemo`:
    the trunk top's speeds - is below ``onset_fraction`` (5 %) of that rise's peak speed; its
    *end* the first such frame after it; dips below the threshold shorter than
    ``min_pause_s`` (0.2 s) do not count as a stop; a rise from onset to end longer than
-   ``max_rise_s`` (30 s) is an error (time in milliseconds read as seconds, a wrong rate). A trunk lean before the pelvis lifts
-   (Schenkman's flexion-momentum phase) is therefore part of the rise. For angle input the
-   knee angle plays the pelvis height (seated = flexed) and the joint angular speed the speed.
+   ``max_rise_s`` (30 s) is an error (time in milliseconds read as seconds, a wrong rate).
+   A trunk lean before the pelvis lifts (Schenkman's flexion-momentum phase) is therefore
+   part of the rise. For angle input the knee angle plays the pelvis height (seated =
+   flexed) and the joint angular speed the speed.
 8. **Selection and time base**: ``cycle`` (0 = first rise) is cut out from onset to end, its
    time restarted at 0, multiplied by ``time_scale`` (2.0 = twice as slow) and resampled every
    ``dt`` seconds of that scaled time by a cubic spline (``dt=None`` keeps the samples).
@@ -234,9 +235,7 @@ class ProcessedDemo:
     sagittal: SagittalAngles | None
     source: Path | None
     config: ProcessingConfig
-    outliers: Mapping[str, tuple[float, ...]] = field(
-        default_factory=lambda: MappingProxyType({})
-    )
+    outliers: Mapping[str, tuple[float, ...]] = field(default_factory=lambda: MappingProxyType({}))
 
 
 def _runs(missing: np.ndarray) -> list[tuple[int, int]]:
