@@ -3,7 +3,9 @@
 The file has a header row naming the columns ``time, ankle, knee, hip, trunk, shoulder,
 elbow`` (any order, any case; a unit note after the name is allowed: ``knee [deg]``,
 ``knee (deg)``; other columns are ignored) and one row per sample: time in seconds, angles in
-degrees (``radians=True`` for radians), with the sign conventions of
+degrees (``radians=True`` for radians; radians beyond a full turn are refused as degrees,
+and degrees that never pass 2 pi are read as asked with a warning that they look like
+radians), with the sign conventions of
 :mod:`talos_sts.motion.angles`. Commas, semicolons or tabs separate the cells. Empty cells are
 gaps (NaN), which :func:`talos_sts.motion.processing.process` fills like marker gaps.
 :meth:`JointAngles.to_csv` writes this format.
@@ -13,8 +15,11 @@ from __future__ import annotations
 
 import csv
 import logging
+import math
 import re
+import warnings
 from pathlib import Path
+from typing import Final
 
 import numpy as np
 
@@ -38,6 +43,36 @@ def looks_like_angles_csv(first_line: str) -> bool:
     """True when a header line names the time column and the six angle columns."""
     cells = first_line.split(_delimiter(first_line))
     return set(_COLUMNS) <= {_column_key(cell) for cell in cells}
+
+
+#: A sit-to-stand's largest joint angle lies far inside these bounds in its own unit: the knee
+#: flexes about 90-120 degrees (1.6-2.1 rad), and no sagittal angle passes a full turn.
+_MAX_RADIANS: Final[float] = 2.0 * math.pi
+_MIN_DEGREES: Final[float] = _MAX_RADIANS
+
+
+def _check_angle_unit(path: Path, values: np.ndarray, radians: bool) -> None:
+    """Refuse degrees read as radians and radians read as degrees, naming the fix."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", category=RuntimeWarning)
+        largest = float(np.nanmax(np.abs(values)))
+    if radians and largest > _MAX_RADIANS:
+        raise motion_file_error(
+            path,
+            f"radians=True but the angles reach {largest:.1f}, more than a full turn "
+            f"({_MAX_RADIANS:.2f} rad): they look like degrees",
+            "Read the file without radians=True (degrees are the default)",
+        )
+    if not radians and largest < _MIN_DEGREES:
+        # Small tables of degrees are legitimate (a partial movement, a test), so this is
+        # only said, not refused.
+        log.warning(
+            "%s: no angle exceeds %.2f degrees, little for a sit-to-stand (the knee flexes "
+            "about 90-120): these look like radians; read as degrees as asked, pass "
+            "radians=True if they are radians",
+            path,
+            largest,
+        )
 
 
 def read_angles_csv(path: Path | str, *, radians: bool = False) -> JointAngles:
@@ -130,6 +165,7 @@ def read_angles_csv(path: Path | str, *, radians: bool = False) -> JointAngles:
         gaps = int(np.sum(~np.isfinite(column)))
         if gaps:
             log.warning("%s: column %r has %d empty cells (gaps)", path, name, gaps)
+    _check_angle_unit(path, table[:, 1:], radians)
     angles = table[:, 1:] if radians else np.radians(table[:, 1:])
     if time.size > 1:
         rate = 1.0 / float(np.median(np.diff(time)))

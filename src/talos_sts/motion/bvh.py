@@ -221,6 +221,7 @@ def read_bvh(path: Path | str, *, scale: float | str = 0.01) -> Motion:
     Raises:
         MotionFileError: no HIERARCHY or MOTION section, a malformed joint, no frames, fewer
             frame lines than ``Frames:`` (truncated), or a frame line of the wrong length.
+            More frame lines than ``Frames:`` are all read, with a logged warning.
     """
     path = Path(path)
     if not path.is_file():
@@ -276,7 +277,18 @@ def read_bvh(path: Path | str, *, scale: float | str = 0.01) -> Motion:
             f"the file is truncated: 'Frames: {n_frames}' but {len(frame_lines)} frame lines",
             _FIX,
         )
-    frame_lines = frame_lines[:n_frames]
+    if len(frame_lines) > n_frames:
+        # A wrong count in the header is likelier than junk lines of exactly the right width;
+        # every line is read and checked below, so nothing is dropped without a word.
+        log.warning(
+            "%s: 'Frames: %d' but %d frame lines follow; reading all %d lines (the header "
+            "count is wrong)",
+            path,
+            n_frames,
+            len(frame_lines),
+            len(frame_lines),
+        )
+        n_frames = len(frame_lines)
     values = np.empty((n_frames, n_channels))
     for index, line in enumerate(frame_lines):
         cells = line.split()

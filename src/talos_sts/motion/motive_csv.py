@@ -205,6 +205,14 @@ def read_motive_csv(path: Path | str, *, unlabeled: bool = False) -> Motion:
             "The export or the copy was cut short; export or copy the file again",
         )
 
+    if declared is not None and len(data_rows) > int(declared):
+        log.warning(
+            "%s: the header declares %d exported frames but %d follow; reading all %d",
+            path,
+            int(declared),
+            len(data_rows),
+            len(data_rows),
+        )
     table = number_table(
         path,
         data_rows,
