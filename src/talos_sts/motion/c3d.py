@@ -21,6 +21,7 @@ from typing import Any, Final
 import ezc3d
 import numpy as np
 
+from talos_sts.errors import MotionFileError
 from talos_sts.motion.types import Motion, check_points_seen, length_scale, motion_file_error
 
 log = logging.getLogger(__name__)
@@ -119,6 +120,112 @@ def _expected_size(path: Path) -> int | None:
     return (data_start - 1) * 512 + frames * (4 * points + analogs) * width
 
 
+_PARAM_TYPES: Final[dict[int, int]] = {-1: 1, 1: 1, 2: 2, 4: 4}  # C3D data type -> bytes
+
+
+def _check_parameters(path: Path, data: bytes, endian: str) -> dict[str, float]:
+    """Walk the parameter section's records and refuse any that leaves the section.
+
+    ezc3d trusts the record lengths and offsets and crashes the interpreter (a segmentation
+    fault, which no ``except`` catches) on a damaged one, so every name, offset, dimension and
+    description must be checked to lie inside the section before ezc3d sees the file.
+    """
+    start = (data[0] - 1) * 512
+    end = min(len(data), start + max(1, data[start + 2]) * 512)
+
+    def damaged(what: str) -> MotionFileError:
+        return motion_file_error(path, f"the parameter section is damaged ({what})", _FIX_EXPORT)
+
+    position = start + 4
+    groups: set[int] = set()
+    parameters: list[int] = []
+    names: dict[int, str] = {}
+    scalars: dict[tuple[int, str], float] = {}
+    while True:
+        if position + 2 > end:
+            raise damaged(f"a record at byte {position} runs past the section's end {end}")
+        name_length = abs(struct.unpack_from("b", data, position)[0])
+        ident = struct.unpack_from("b", data, position + 1)[0]
+        if name_length == 0 or ident == 0:
+            break
+        offset_at = position + 2 + name_length
+        if offset_at + 2 > end:
+            raise damaged(f"the name at byte {position} runs past the section")
+        if not all(32 < byte < 127 for byte in data[position + 2 : offset_at]):
+            raise damaged(f"the name at byte {position} is not printable ASCII")
+        offset = struct.unpack_from(endian + "h", data, offset_at)[0]
+        cursor = offset_at + 2
+        if ident > 0:
+            if cursor + 2 > end:
+                raise damaged(f"parameter at byte {position} is cut short")
+            kind = struct.unpack_from("b", data, cursor)[0]
+            dims_count = data[cursor + 1]
+            if kind not in _PARAM_TYPES or dims_count > 7:
+                raise damaged(f"parameter at byte {position} has type {kind}, {dims_count} dims")
+            cursor += 2
+            if cursor + dims_count > end:
+                raise damaged(f"the dimensions at byte {cursor} run past the section")
+            size = _PARAM_TYPES[kind]
+            for dim in data[cursor : cursor + dims_count]:
+                size *= dim
+            cursor += dims_count
+            if dims_count == 0 and kind in (2, 4) and cursor + size <= end:
+                code = endian + ("h" if kind == 2 else "f")
+                name = bytes(data[position + 2 : offset_at]).decode("ascii").upper()
+                scalars[(ident, name)] = float(struct.unpack_from(code, data, cursor)[0])
+            cursor += size
+            parameters.append(ident)
+        else:
+            groups.add(-ident)
+            names[-ident] = bytes(data[position + 2 : offset_at]).decode("ascii").upper()
+        if cursor + 1 > end or cursor + 1 + data[cursor] > end:
+            raise damaged(f"the record at byte {position} runs past the section")
+        cursor += 1 + data[cursor]
+        if offset == 0:
+            break
+        following = offset_at + offset
+        if offset < 0 or following < cursor or following > end:
+            raise damaged(f"the record at byte {position} points to byte {following}")
+        position = following
+    orphans = sorted(set(parameters) - groups)
+    if orphans:
+        raise damaged(f"parameters of group id(s) {orphans} without a group")
+    return {f"{names[ident]}:{name}": value for (ident, name), value in scalars.items()}
+
+
+def _check_sizes(path: Path, data: bytes, endian: str, values: dict[str, float]) -> None:
+    """Refuse counts that contradict the header or the file's size before ezc3d reads them.
+
+    ezc3d sizes its reads from these parameters (a ROTATION:RATIO of 51712 makes it loop for
+    minutes, a wrong POINT:USED reads past the data), so they must agree with the header
+    block and fit in the file.
+    """
+    points = struct.unpack_from(endian + "H", data, 2)[0]
+    used = values.get("POINT:USED")
+    if used is not None and used != points:
+        raise motion_file_error(
+            path,
+            f"POINT:USED is {used:g} but the header counts {points} points",
+            _FIX_EXPORT,
+        )
+    frames = values.get("POINT:FRAMES")
+    first, last = struct.unpack_from(endian + "2H", data, 6)
+    # Files over 65535 frames keep the true count only in POINT:FRAMES (or as a float).
+    large = frames is not None and (frames > 65535 or frames < 0 or last == 65535)
+    if frames is not None and last >= first and frames != last - first + 1 and not large:
+        raise motion_file_error(
+            path,
+            f"POINT:FRAMES is {frames:g} but the header's frames are {first}-{last}",
+            _FIX_EXPORT,
+        )
+    for key in ("ANALOG:USED", "ROTATION:USED", "ROTATION:RATIO", "ROTATION:DATA_START"):
+        value = values.get(key)
+        if value is not None and not 0 <= value <= max(len(data) // 512, 1000):
+            raise motion_file_error(
+                path, f"{key} is {value:g}, impossible for a {len(data)}-byte file", _FIX_EXPORT
+            )
+
+
 def read_c3d(path: Path | str) -> Motion:
     """Read the 3-D points of a C3D file into a :class:`Motion` (metres, NaN at gaps).
 
@@ -138,6 +245,9 @@ def read_c3d(path: Path | str) -> Motion:
             "Pass the right file, or the right format: 'motive-csv', 'trc', 'bvh' or 'angles-csv'",
         )
     expected = _expected_size(path)
+    contents = path.read_bytes()
+    endian = ">" if contents[(contents[0] - 1) * 512 + 3] == 86 else "<"
+    _check_sizes(path, contents, endian, _check_parameters(path, contents, endian))
     actual = path.stat().st_size
     if expected is not None and actual < expected:
         raise motion_file_error(
