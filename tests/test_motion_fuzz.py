@@ -41,7 +41,7 @@ def _motion() -> Motion:
     return Motion(
         time=time,
         frame_rate=100.0,
-        points={"LKNE": knee, "C7": knee + [0.0, 1.0, 0.0]},
+        points={"LKNE": knee, "C7": knee + np.array([0.0, 1.0, 0.0])},
         kinds={},
     )
 
@@ -55,16 +55,16 @@ VALID_TRC = _valid("a.trc", write_trc)
 VALID_MOTIVE = _valid("a.csv", write_motive_csv)
 VALID_C3D = _valid("a.c3d", write_c3d)
 VALID_BVH = (
-    "HIERARCHY\nROOT Hips\n{\n  OFFSET 0 90 0\n"
-    "  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n"
-    "  JOINT Spine\n  {\n    OFFSET 0 20 0\n    CHANNELS 3 Zrotation Xrotation Yrotation\n"
-    "    End Site\n    {\n      OFFSET 0 30 0\n    }\n  }\n}\n"
-    "MOTION\nFrames: 2\nFrame Time: 0.01\n0 0 0 0 0 0 0 10 0\n0 1 0 0 0 0 0 20 0\n"
-).encode()
+    b"HIERARCHY\nROOT Hips\n{\n  OFFSET 0 90 0\n"
+    b"  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n"
+    b"  JOINT Spine\n  {\n    OFFSET 0 20 0\n    CHANNELS 3 Zrotation Xrotation Yrotation\n"
+    b"    End Site\n    {\n      OFFSET 0 30 0\n    }\n  }\n}\n"
+    b"MOTION\nFrames: 2\nFrame Time: 0.01\n0 0 0 0 0 0 0 10 0\n0 1 0 0 0 0 0 20 0\n"
+)
 VALID_ANGLES = (
-    "time,ankle,knee,hip,trunk,shoulder,elbow\n"
-    "0.0,10,90,80,5,70,20\n0.01,11,89,81,6,71,21\n0.02,12,88,82,7,72,22\n"
-).encode()
+    b"time,ankle,knee,hip,trunk,shoulder,elbow\n"
+    b"0.0,10,90,80,5,70,20\n0.01,11,89,81,6,71,21\n0.02,12,88,82,7,72,22\n"
+)
 VALID_TOML = b'mode = "extend"\n[landmarks]\nknee = ["{S}_KneeLat"]\nc7 = ["Neck7"]\n'
 VALID_TRAJECTORY = b"time,leg_left_4_joint\n0.0,1.5\n0.1,1.4\n"
 VALID_FORCE = b"time,force_left,force_right\n0.0,10,12\n0.5,20,22\n"
