@@ -19,7 +19,7 @@ from talos_sts.optimize import (
     OptimizeResult,
     minimize,
 )
-from talos_sts.optimize.checkpoint import save_checkpoint
+from talos_sts.optimize.checkpoint import read_checkpoint_meta, save_checkpoint
 from talos_sts.optimize.problem import rosenbrock
 
 FloatArray = npt.NDArray[np.float64]
@@ -70,25 +70,27 @@ def _assert_same_run(a: OptimizeResult, b: OptimizeResult) -> None:
 
 @pytest.mark.parametrize("solver", POPULATION_SOLVERS)
 def test_a_checkpoint_is_written_after_every_generation(solver: str, tmp_path: Path) -> None:
-    path = tmp_path / "run" / f"{solver}.pkl"  # the folder is created
+    path = tmp_path / "run" / f"{solver}.npz"  # the folder is created
     r = minimize(_problem(), solver, seed=3, options=OPTIONS[solver], checkpoint=path)
-    payload = pickle.loads(path.read_bytes())
-    assert payload["fingerprint"]["solver"] == solver
-    assert payload["recorder"]["nfev"] == r.nfev
-    assert payload["recorder"]["nit"] == r.nit
+    meta = read_checkpoint_meta(path)
+    assert meta["fingerprint"]["solver"] == solver
+    assert meta["nfev"] == r.nfev
+    assert meta["nit"] == r.nit
+    with np.load(path, allow_pickle=False) as npz:  # data only: loads without pickle
+        assert npz["X"].shape == (r.nfev, 3) and npz["fun"].shape == (r.nfev,)
     assert [p.name for p in path.parent.iterdir()] == [path.name]  # no temporary files left
 
 
 @pytest.mark.parametrize("solver", POPULATION_SOLVERS)
 def test_resume_after_interrupt_equals_an_uninterrupted_run(solver: str, tmp_path: Path) -> None:
-    path = tmp_path / "ckpt.pkl"
+    path = tmp_path / "ckpt.npz"
     full = minimize(_problem(), solver, seed=7, options=OPTIONS[solver])
 
     cut = minimize(_problem(after=70), solver, seed=7, options=OPTIONS[solver], checkpoint=path)
     assert not cut.success and cut.message.startswith("interrupted")
     assert cut.nfev < full.nfev
 
-    saved_nfev = pickle.loads(path.read_bytes())["recorder"]["nfev"]
+    saved_nfev = read_checkpoint_meta(path)["nfev"]
     assert 0 < saved_nfev <= cut.nfev
 
     problem, counter = _counted()
@@ -111,7 +113,7 @@ def test_interrupt_returns_the_best_of_the_points_evaluated(solver: str) -> None
 
 
 def test_a_finished_run_can_be_extended_to_more_generations(tmp_path: Path) -> None:
-    path = tmp_path / "ga.pkl"
+    path = tmp_path / "ga.npz"
     short = GAOptions(pop_size=12, max_gen=10, stall_generations=None)
     long = GAOptions(pop_size=12, max_gen=20, stall_generations=None)
     minimize(_problem(), "ga", seed=2, options=short, checkpoint=path)
@@ -121,7 +123,7 @@ def test_a_finished_run_can_be_extended_to_more_generations(tmp_path: Path) -> N
 
 
 def test_resume_without_a_checkpoint_file_starts_afresh(tmp_path: Path) -> None:
-    path = tmp_path / "missing.pkl"
+    path = tmp_path / "missing.npz"
     a = minimize(
         _problem(), "cmaes", seed=4, options=OPTIONS["cmaes"], checkpoint=path, resume=True
     )
@@ -130,7 +132,7 @@ def test_resume_without_a_checkpoint_file_starts_afresh(tmp_path: Path) -> None:
 
 
 def test_resume_of_a_completed_run_returns_the_same_result(tmp_path: Path) -> None:
-    path = tmp_path / "done.pkl"
+    path = tmp_path / "done.npz"
     a = minimize(_problem(), "cmaes", seed=4, options=OPTIONS["cmaes"], checkpoint=path)
     b = minimize(
         _problem(), "cmaes", seed=4, options=OPTIONS["cmaes"], checkpoint=path, resume=True
@@ -139,14 +141,14 @@ def test_resume_of_a_completed_run_returns_the_same_result(tmp_path: Path) -> No
 
 
 def test_a_checkpoint_of_another_solver_is_refused(tmp_path: Path) -> None:
-    path = tmp_path / "c.pkl"
+    path = tmp_path / "c.npz"
     minimize(_problem(), "ga", seed=0, options=GAOptions(pop_size=6, max_gen=2), checkpoint=path)
     with pytest.raises(SolverError, match=r"written by solver 'ga'.*this run uses 'cmaes'"):
         minimize(_problem(), "cmaes", seed=0, checkpoint=path, resume=True)
 
 
 def test_a_checkpoint_of_another_dimension_is_refused(tmp_path: Path) -> None:
-    path = tmp_path / "c.pkl"
+    path = tmp_path / "c.npz"
     opts = GAOptions(pop_size=6, max_gen=2)
     minimize(_problem(dim=3), "ga", seed=0, options=opts, checkpoint=path)
     with pytest.raises(SolverError, match=r"dimension 3.*dimension 4"):
@@ -154,7 +156,7 @@ def test_a_checkpoint_of_another_dimension_is_refused(tmp_path: Path) -> None:
 
 
 def test_a_checkpoint_with_other_seed_or_options_is_refused(tmp_path: Path) -> None:
-    path = tmp_path / "c.pkl"
+    path = tmp_path / "c.npz"
     opts = GAOptions(pop_size=6, max_gen=2)
     minimize(_problem(), "ga", seed=0, options=opts, checkpoint=path)
     with pytest.raises(SolverError, match="seed"):
@@ -171,8 +173,8 @@ def test_a_checkpoint_with_other_seed_or_options_is_refused(tmp_path: Path) -> N
 
 
 def test_an_unreadable_checkpoint_is_a_solver_error(tmp_path: Path) -> None:
-    path = tmp_path / "c.pkl"
-    path.write_bytes(b"not a pickle")
+    path = tmp_path / "c.npz"
+    path.write_bytes(b"not a checkpoint")
     with pytest.raises(SolverError, match="cannot read checkpoint"):
         minimize(_problem(), "ga", checkpoint=path, resume=True)
     save_checkpoint(path, {"something": "else"})
@@ -182,21 +184,154 @@ def test_an_unreadable_checkpoint_is_a_solver_error(tmp_path: Path) -> None:
 
 def test_slsqp_cannot_resume(tmp_path: Path) -> None:
     with pytest.raises(SolverError, match="cannot resume"):
-        minimize(_problem(), "slsqp", checkpoint=tmp_path / "c.pkl", resume=True)
+        minimize(_problem(), "slsqp", checkpoint=tmp_path / "c.npz", resume=True)
 
 
 def test_an_interrupted_write_keeps_the_previous_checkpoint(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    path = tmp_path / "c.pkl"
-    save_checkpoint(path, {"generation": 1})
+    path = tmp_path / "c.npz"
+    save_checkpoint(path, {"magic": "talos-sts solver checkpoint", "generation": 1})
 
-    def broken_dump(*args: Any, **kwargs: Any) -> None:
+    def broken_savez(*args: Any, **kwargs: Any) -> None:
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(pickle, "dump", broken_dump)
+    monkeypatch.setattr(np, "savez", broken_savez)
     with pytest.raises(KeyboardInterrupt):
-        save_checkpoint(path, {"generation": 2})
+        save_checkpoint(path, {"magic": "talos-sts solver checkpoint", "generation": 2})
     monkeypatch.undo()
-    assert pickle.loads(path.read_bytes()) == {"generation": 1}
-    assert [p.name for p in tmp_path.iterdir()] == ["c.pkl"]
+    assert read_checkpoint_meta(path)["generation"] == 1
+    assert [p.name for p in tmp_path.iterdir()] == ["c.npz"]
+
+
+class _Planted:
+    """Unpickling this would create ``target`` (what a crafted checkpoint could do)."""
+
+    def __init__(self, target: Path) -> None:
+        self.target = target
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (Path.touch, (self.target,))
+
+
+@pytest.mark.parametrize("name", ["ckpt.npz", "checkpoint.pkl"])
+def test_a_planted_pickle_is_never_executed(tmp_path: Path, name: str) -> None:
+    marker = tmp_path / "pwned"
+    path = tmp_path / name
+    path.write_bytes(pickle.dumps({"fingerprint": {}, "state": _Planted(marker)}))
+    assert not marker.exists()
+    with pytest.raises(SolverError, match=r"is a pickle.*never read"):
+        minimize(_problem(), "ga", checkpoint=path, resume=True)
+    with pytest.raises(SolverError, match="is a pickle"):
+        read_checkpoint_meta(path)
+    assert not marker.exists()
+
+
+def test_a_pickled_array_inside_an_npz_is_refused_unexecuted(tmp_path: Path) -> None:
+    marker = tmp_path / "pwned"
+    path = tmp_path / "c.npz"
+    opts = GAOptions(pop_size=6, max_gen=2)
+    minimize(_problem(), "ga", seed=0, options=opts, checkpoint=path)
+    with np.load(path, allow_pickle=False) as npz:
+        arrays = {k: npz[k] for k in npz.files}
+    arrays["X"] = np.array([_Planted(marker)], dtype=object)  # an object array is a pickle
+    with open(path, "wb") as fh:
+        np.savez(fh, **arrays)
+    with pytest.raises(SolverError, match="cannot read checkpoint"):
+        minimize(_problem(), "ga", seed=0, options=opts, checkpoint=path, resume=True)
+    assert not marker.exists()
+
+
+def test_a_tampered_log_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / "c.npz"
+    opts = GAOptions(pop_size=6, max_gen=3)
+    minimize(_problem(), "ga", seed=0, options=opts, checkpoint=path)
+    with np.load(path, allow_pickle=False) as npz:
+        arrays = {k: npz[k] for k in npz.files}
+    arrays["X"] = arrays["X"][:-1]  # shapes no longer agree
+    with open(path, "wb") as fh:
+        np.savez(fh, **arrays)
+    with pytest.raises(SolverError, match="malformed"):
+        minimize(_problem(), "ga", seed=0, options=opts, checkpoint=path, resume=True)
+
+
+def test_a_log_the_solver_does_not_ask_for_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / "c.npz"
+    opts = GAOptions(pop_size=6, max_gen=3)
+    minimize(_problem(), "ga", seed=0, options=opts, checkpoint=path)
+    with np.load(path, allow_pickle=False) as npz:
+        arrays = {k: npz[k] for k in npz.files}
+    arrays["X"] = arrays["X"].copy()
+    arrays["X"][8, 0] += 1e-3  # a point of the second generation that GA never asked for
+    with open(path, "wb") as fh:
+        np.savez(fh, **arrays)
+    with pytest.raises(SolverError, match="other points than the checkpoint logged"):
+        minimize(_problem(), "ga", seed=0, options=opts, checkpoint=path, resume=True)
+
+
+def test_resume_does_not_reevaluate_the_logged_points(tmp_path: Path) -> None:
+    path = tmp_path / "c.npz"
+    opts = GAOptions(pop_size=6, max_gen=4, stall_generations=None)
+    minimize(_problem(), "ga", seed=0, options=opts, checkpoint=path)
+    problem, counter = _counted()
+    minimize(problem, "ga", seed=0, options=opts, checkpoint=path, resume=True)
+    assert counter.done == 0  # the whole finished run came from the log
+
+
+class _FakeScene:
+    def __init__(self, seat_height: float) -> None:
+        from talos_sts.scene import SceneConfig
+
+        self.config = SceneConfig(seat_height=seat_height)
+
+
+class _ScenedProblem(FunctionProblem):
+    """A cheap problem that carries a scene config, a problem config and targets."""
+
+    def __init__(self, seat_height: float = 0.36, head: float = 1.0, bump: float = 0.0) -> None:
+        from talos_sts.costs import CostWeights
+
+        super().__init__(rosenbrock, lower=[-2.0] * 3, upper=[2.0] * 3, x0=[-1.0] * 3)
+        self.scene = _FakeScene(seat_height)
+        self.config = CostWeights(head=head)
+        self.targets = np.linspace(0.0, 1.0, 12).reshape(4, 3) + bump
+
+
+@pytest.mark.parametrize(
+    ("changed", "message"),
+    [
+        ({"seat_height": 0.4}, r"problem scene\.seat_height: checkpoint 0\.36, this run 0\.4"),
+        ({"head": 2.0}, r"problem config\.head: checkpoint 1\.0, this run 2\.0"),
+        ({"bump": 1e-9}, r"problem targets \(motion\) differs"),
+    ],
+)
+def test_a_changed_scene_config_or_motion_is_not_resumable(
+    tmp_path: Path, changed: dict[str, float], message: str
+) -> None:
+    path = tmp_path / "c.npz"
+    opts = GAOptions(pop_size=6, max_gen=2)
+    minimize(_ScenedProblem(), "ga", seed=0, options=opts, checkpoint=path)
+    minimize(_ScenedProblem(), "ga", seed=0, options=opts, checkpoint=path, resume=True)
+    with pytest.raises(SolverError, match=message) as err:
+        minimize(
+            _ScenedProblem(**changed), "ga", seed=0, options=opts, checkpoint=path, resume=True
+        )
+    assert "not resumable" in str(err.value) and "new --out" in str(err.value)
+    assert "drop --resume" in str(err.value)
+
+
+def test_cli_resume_refuses_a_legacy_pickle_before_any_work(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from talos_sts.cli import main
+
+    marker = tmp_path / "pwned"
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "checkpoint.pkl").write_bytes(pickle.dumps(_Planted(marker)))
+    argv = ["optimize", "--solver", "ga", "--out", str(out), "--resume"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "never read" in err and "new --out" in err and "drop --resume" in err
+    assert not marker.exists()
+    assert sorted(p.name for p in out.iterdir()) == ["checkpoint.pkl"]  # nothing was written

@@ -144,9 +144,9 @@ def test_iteration_limit_is_reported_as_not_converged() -> None:
 def test_seed_is_recorded_and_checkpoints_are_ignored(
     tmp_path: Any, caplog: pytest.LogCaptureFixture
 ) -> None:
-    r = minimize(_problem(sphere), "slsqp", seed=9, checkpoint=tmp_path / "c.pkl")
+    r = minimize(_problem(sphere), "slsqp", seed=9, checkpoint=tmp_path / "c.npz")
     assert r.seed == 9
-    assert not (tmp_path / "c.pkl").exists()
+    assert not (tmp_path / "c.npz").exists()
     assert "does not write checkpoints" in caplog.text
 
 

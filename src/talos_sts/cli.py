@@ -25,12 +25,15 @@ from typing import Any
 
 from talos_sts import __version__
 from talos_sts.config import from_dict, load_sections, merge, parse_overrides
-from talos_sts.errors import ConfigError, TalosStsError
+from talos_sts.errors import ConfigError, SolverError, TalosStsError
 from talos_sts.scene import SceneConfig, TalosScene, build_scene
 from talos_sts.standup import StandUpConfig, StandUpProblem
 from talos_sts.trajectory import JointTrajectory
 
 SECTIONS = ("scene", "problem", "solver")
+#: The GA/CMA-ES checkpoint in OUT (data only); LEGACY_CHECKPOINT_FILE, a pickle, is never read.
+CHECKPOINT_FILE = "checkpoint.npz"
+LEGACY_CHECKPOINT_FILE = "checkpoint.pkl"
 SOLVER_NAMES = ("slsqp", "ga", "cmaes")
 
 EPILOG = """examples:
@@ -133,7 +136,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--peak-force", type=float, default=None, help="limit per hand [N]")
     p.add_argument("--require-stand", action="store_true", help="stand-up margin as a constraint")
-    p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pkl")
+    p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.npz")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     _common(p)
 
@@ -314,6 +317,13 @@ def cmd_optimize(args: argparse.Namespace) -> int:
 
     if args.solver not in SOLVER_NAMES:
         raise ConfigError(f"unknown solver {args.solver!r}; choose {', '.join(SOLVER_NAMES)}")
+    legacy = args.out / LEGACY_CHECKPOINT_FILE
+    if args.resume and legacy.exists() and not (args.out / CHECKPOINT_FILE).exists():
+        raise SolverError(
+            f"--resume: {legacy} is a checkpoint of an older talos-sts, a pickle, which can run "
+            "code when loaded, so it is never read; this run is not resumable from it: use a new "
+            "--out or drop --resume (and delete it)"
+        )
     scene_cfg, problem_data, solver_options = _configs(args, solver_section=True)
     problem_data.setdefault("m", args.rbf)
     if args.peak_force is not None:
@@ -334,8 +344,8 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         )
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
-    if args.resume and not (out / "checkpoint.pkl").is_file():
-        print(f"--resume: no {out / 'checkpoint.pkl'} yet; starting afresh", file=sys.stderr)
+    if args.resume and not (out / CHECKPOINT_FILE).is_file():
+        print(f"--resume: no {out / CHECKPOINT_FILE} yet; starting afresh", file=sys.stderr)
     print(
         f"optimising the pull with {args.solver}, m = {cfg.m}, seed {args.seed} "
         f"({traj.source}, {traj.duration:.2f} s)",
@@ -349,7 +359,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         seed=args.seed,
         max_evals=args.max_evals,
         options=solver_options,
-        checkpoint=out / "checkpoint.pkl" if args.solver != "slsqp" else None,
+        checkpoint=out / CHECKPOINT_FILE if args.solver != "slsqp" else None,
         resume=args.resume,
         callback=_progress(),
         problem=problem,

@@ -17,6 +17,7 @@ prints; it logs to ``logging.getLogger("talos_sts.optimize...")``.
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import logging
 import math
@@ -163,6 +164,11 @@ class Recorder:
         self._hist_time: list[float] = []
         self._t_start = time.perf_counter()
         self._t_offset = 0.0
+        #: Keep every batch (points and the problem's raw output) for checkpoints.
+        self.keep_log = False
+        self._log: list[tuple[FloatArray, Evaluation, float]] = []
+        self._replay: collections.deque[tuple[FloatArray, Evaluation, float]] = collections.deque()
+        self._replay_elapsed = 0.0
 
     # -- bookkeeping -------------------------------------------------------------------------
 
@@ -222,7 +228,8 @@ class Recorder:
                 f"max_evals={self.max_evals} reached (the next batch of {n} points would exceed "
                 f"it after {self.nfev} evaluations)"
             )
-        raw = self._problem.evaluate(Xa.copy())
+        replayed = self._next_replayed(Xa)
+        raw = self._problem.evaluate(Xa.copy()) if replayed is None else replayed[0]
         if not isinstance(raw, Evaluation):
             raise SolverError(
                 f"problem.evaluate must return an Evaluation, got {type(raw).__name__}"
@@ -234,10 +241,13 @@ class Recorder:
                 f"problem.evaluate returned {raw.n_constraints} constraint columns but the "
                 f"problem declares n_constraints={self.spec.n_constraints}"
             )
+        if self.keep_log:
+            self._append_log(Xa, raw)
         ev, bad = sanitize(raw)
         n_bad = int(bad.sum())
         if n_bad:
             self.n_nonfinite += n_bad
+        if n_bad and replayed is None:
             logger.warning(
                 "%s: %d of %d points had non-finite cost/constraints; penalised",
                 stage,
@@ -253,11 +263,19 @@ class Recorder:
         self._update_best(Xa, ev, viol, bad)
         self._hist_nfev.append(self.nfev)
         self._hist_best.append(self.best_fun)
-        self._hist_time.append(self.elapsed_s)
+        if replayed is None:
+            self._hist_time.append(self.elapsed_s)
+        else:
+            self._hist_time.append(replayed[1])
+            if not self._replay:  # the log is used up: the clock goes on from its end
+                self._t_offset = self._replay_elapsed
+                self._t_start = time.perf_counter()
+        if self.keep_log:
+            self._log[-1] = (*self._log[-1][:2], self._hist_time[-1])
         logger.debug(
             "%s %s: %d points, nfev=%d, best=%.6g", self.solver, stage, n, self.nfev, self.best_fun
         )
-        if self.callback is not None:
+        if self.callback is not None and replayed is None:
             stop = self.callback(
                 Progress(
                     solver=self.solver,
@@ -272,6 +290,107 @@ class Recorder:
             if stop is True:
                 raise StopRequested(f"stopped by the callback after {self.nfev} evaluations")
         return EvaluatedBatch(ev, viol, bad)
+
+    # -- replay of a checkpoint's log ----------------------------------------------------------
+
+    @property
+    def replaying(self) -> bool:
+        """Whether batches of a checkpoint's log are still waiting to be replayed."""
+        return bool(self._replay)
+
+    def queue_replay(
+        self,
+        *,
+        X: FloatArray,
+        fun: FloatArray,
+        terms: FloatArray,
+        term_names: tuple[str, ...],
+        constraints: FloatArray | None,
+        constraint_names: tuple[str, ...],
+        batch_sizes: npt.NDArray[np.int64],
+        batch_elapsed_s: FloatArray,
+        elapsed_s: float,
+    ) -> None:
+        """Answer the next batches from a log instead of the problem (see :mod:`.checkpoint`).
+
+        Each batch the solver asks for must equal the logged one exactly. While replaying, the
+        progress callback is not called and the logged wall times are used.
+        """
+        if self.nfev:
+            raise SolverError("internal: a replay must be queued before the first evaluation")
+        start = 0
+        for size, t in zip(batch_sizes.tolist(), batch_elapsed_s.tolist(), strict=True):
+            rows = slice(start, start + int(size))
+            start += int(size)
+            ev = Evaluation(
+                fun=fun[rows].copy(),
+                terms=terms[rows].copy(),
+                term_names=term_names,
+                constraints=None if constraints is None else constraints[rows].copy(),
+                constraint_names=constraint_names if constraints is not None else (),
+            )
+            self._replay.append((X[rows].copy(), ev, float(t)))
+        self._replay_elapsed = float(elapsed_s)
+        if not self._replay:
+            self._t_offset = self._replay_elapsed
+
+    def _next_replayed(self, X: FloatArray) -> tuple[Evaluation, float] | None:
+        if not self._replay:
+            return None
+        X_log, ev, t = self._replay.popleft()
+        if X_log.shape != X.shape or not np.array_equal(X_log, X):
+            self._replay.clear()
+            raise SolverError(
+                f"cannot resume: after {self.nfev} replayed evaluations {self.solver} asked for "
+                f"other points than the checkpoint logged (a {X.shape[0]}-point batch, logged "
+                f"{X_log.shape[0]}), so the checkpoint was written by another version or setup; "
+                "use a new --out (or another checkpoint path) or drop --resume to start afresh"
+            )
+        return ev, t
+
+    def _append_log(self, X: FloatArray, raw: Evaluation) -> None:
+        if self._log:
+            first = self._log[0][1]
+            if (first.term_names, first.constraint_names) != (
+                raw.term_names,
+                raw.constraint_names,
+            ) or (first.constraints is None) != (raw.constraints is None):
+                raise SolverError(
+                    "checkpointing needs the same cost terms and constraints in every batch; "
+                    f"the problem returned {raw.term_names} after {first.term_names}"
+                )
+        self._log.append((X.copy(), raw, math.nan))
+
+    def log_arrays(self) -> dict[str, Any]:
+        """The evaluation log as arrays (``X``, ``fun``, ``terms``, ``constraints``,
+        ``batch_sizes``, ``batch_elapsed_s``) plus ``term_names``, ``constraint_names`` and
+        ``has_constraints``."""
+        dim = self.spec.dim
+        evs = [ev for _, ev, _ in self._log]
+        first = evs[0] if evs else None
+        k = len(first.term_names) if first is not None else 0
+        c = first.n_constraints if first is not None else 0
+
+        def stack(parts: list[FloatArray], width: int) -> FloatArray:
+            return np.vstack(parts) if parts else np.zeros((0, width))
+
+        return {
+            "X": stack([x for x, _, _ in self._log], dim),
+            "fun": np.concatenate([ev.fun for ev in evs]) if evs else np.zeros(0),
+            "terms": stack([ev.terms for ev in evs if ev.terms is not None], k),
+            "constraints": stack(
+                [
+                    ev.constraints if ev.constraints is not None else np.zeros((ev.n, 0))
+                    for ev in evs
+                ],
+                c,
+            ),
+            "batch_sizes": np.array([ev.n for ev in evs], dtype=np.int64),
+            "batch_elapsed_s": np.array([t for _, _, t in self._log], dtype=np.float64),
+            "term_names": first.term_names if first is not None else (),
+            "constraint_names": first.constraint_names if first is not None else (),
+            "has_constraints": first is not None and first.constraints is not None,
+        }
 
     def _update_best(
         self, X: FloatArray, ev: Evaluation, viol: FloatArray, bad: npt.NDArray[np.bool_]
@@ -303,7 +422,7 @@ class Recorder:
     # -- checkpointing -----------------------------------------------------------------------
 
     def state_dict(self) -> dict[str, Any]:
-        """Everything a resumed run needs to continue the bookkeeping (picklable)."""
+        """Everything a resumed run needs to continue the bookkeeping (plain data)."""
         return {
             "nfev": self.nfev,
             "nit": self.nit,
@@ -569,8 +688,9 @@ def minimize(
     ckpt: Checkpointer | None = None
     if checkpoint is not None:
         if s.checkpointable:
-            fp = make_fingerprint(s.name, spec, seed, s.options.fingerprint())
+            fp = make_fingerprint(s.name, spec, seed, s.options.fingerprint(), problem)
             ckpt = Checkpointer(checkpoint, fp, resume)
+            ckpt.check()  # a checkpoint that cannot be resumed is refused before any work
         elif resume:
             raise SolverError(f"solver {s.name!r} cannot resume from checkpoints; use ga or cmaes")
         else:

@@ -1,32 +1,53 @@
 """Checkpoints of population solvers (GA, CMA-ES): write after each generation, resume later.
 
-A checkpoint is a pickle of a dict holding
+A checkpoint holds data only, never code: it is one NPZ file (read with
+``np.load(..., allow_pickle=False)``, uncompressed members only) whose arrays are the run's
+evaluation log and whose ``meta`` member is UTF-8 JSON:
 
-* ``fingerprint``: what the run was (solver, problem bounds/``x0``/constraints, seed, options);
-* ``recorder``: the evaluation bookkeeping (counts, best point, history, elapsed time);
-* ``state``: the solver's own state: the pymoo algorithm or the ``cma`` strategy object, which
-  carry their random generators, plus the solver loop's counters.
+* ``meta`` (JSON): ``magic``, ``format``, the run's ``fingerprint`` (solver, problem
+  bounds/``x0``/constraints, seed, options, and a description of the problem itself: its scene
+  and problem configs and digests of its targets and time axis) with its SHA-256
+  ``fingerprint_sha256``; the names of the cost terms and constraints; ``nfev``, ``nit`` and
+  ``elapsed_s`` when it was written;
+* ``X`` ``(N, dim)``, ``fun`` ``(N,)``, ``terms`` ``(N, k)``, ``constraints`` ``(N, c)``: every
+  point evaluated and what the problem returned for it (before non-finite values were
+  penalised), in evaluation order;
+* ``batch_sizes`` ``(B,)`` and ``batch_elapsed_s`` ``(B,)``: how the points were batched and the
+  run's wall time after each batch.
 
-Resuming from it continues the very same random stream, so a run that is stopped and resumed
-ends with the same ``x``, ``fun``, ``nfev``, ``nit`` and history (up to wall times) as one that
-ran without a break. The file is replaced atomically (temporary file in the same directory, then
+Resuming rebuilds the solver from its seed and *replays* the log: the solver asks for its
+batches as it did the first time and is told the logged values instead of re-evaluating them
+(each asked batch must equal the logged one bit for bit, or the resume is refused), then the run
+continues live. Since the solvers are deterministic given their seed and the values they are
+told, a run that is stopped and resumed ends with the same ``x``, ``fun``, ``nfev``, ``nit``
+and history (up to wall times) as one that ran without a break.
+
+A resumed run must be the same problem: the fingerprint is compared with the run's own, and any
+difference other than the solver options listed in ``RESUMABLE_CHANGES`` (run lengths,
+tolerances) is refused with a message naming what changed. A pickle (the format of talos-sts
+checkpoints before format 2) is recognised by its first byte and never unpickled.
+
+The file is replaced atomically (temporary file in the same directory, then
 :func:`os.replace`), so an interrupt or crash while writing leaves the previous checkpoint
 intact.
-
-Security: a pickle can run code when loaded. Only resume checkpoints you wrote yourself.
 """
 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
+import hashlib
+import json
 import logging
+import math
 import os
-import pickle
+import zipfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 
 from talos_sts.errors import SolverError
 
@@ -36,48 +57,148 @@ if TYPE_CHECKING:
 
 __all__ = [
     "CHECKPOINT_FORMAT",
+    "CHECKPOINT_MAGIC",
+    "MAX_CHECKPOINT_BYTES",
     "Checkpointer",
+    "describe_problem",
+    "fingerprint_digest",
     "load_checkpoint",
     "make_fingerprint",
+    "read_checkpoint_meta",
     "save_checkpoint",
 ]
 
 logger = logging.getLogger(__name__)
 
 #: Bumped whenever the payload layout changes; older files are refused with a clear message.
-CHECKPOINT_FORMAT = 1
+#: Format 1 was a pickle; format 2 is NPZ + JSON.
+CHECKPOINT_FORMAT = 2
+
+#: ``meta["magic"]`` of every talos-sts checkpoint.
+CHECKPOINT_MAGIC = "talos-sts solver checkpoint"
+
+#: Largest checkpoint file read (bytes); larger files are refused before anything is loaded.
+MAX_CHECKPOINT_BYTES = 1 << 31
+
+#: Arrays of a checkpoint and their dtypes.
+_ARRAYS = {
+    "X": np.float64,
+    "fun": np.float64,
+    "terms": np.float64,
+    "constraints": np.float64,
+    "batch_sizes": np.int64,
+    "batch_elapsed_s": np.float64,
+}
+
+_RESUME_HINT = "use a new --out (or another checkpoint path) or drop --resume to start afresh"
+
+
+def _canonical(value: Any) -> Any:
+    """``value`` as plain JSON data (tuples -> lists, numpy scalars -> Python numbers)."""
+
+    def default(o: Any) -> Any:
+        if isinstance(o, np.ndarray):
+            return o.tolist()
+        if isinstance(o, np.generic):
+            return o.item()
+        if dataclasses.is_dataclass(o) and not isinstance(o, type):
+            return dataclasses.asdict(o)
+        return repr(o)
+
+    return json.loads(json.dumps(value, default=default))
+
+
+def _array_digest(a: npt.ArrayLike) -> str:
+    arr = np.ascontiguousarray(np.asarray(a, dtype=np.float64))
+    h = hashlib.sha256(repr(arr.shape).encode())
+    h.update(arr.tobytes())
+    return h.hexdigest()
+
+
+#: Array attributes of a problem whose contents enter its fingerprint (when present).
+_PROBLEM_ARRAYS = ("targets", "time", "phi", "desired_head")
+
+
+def describe_problem(problem: Any) -> dict[str, Any]:
+    """What identifies ``problem`` beyond its bounds: its type, the dataclass configs it holds
+    (``problem.config``, ``problem.scene.config``) as plain dicts, the SHA-256 of its sampled
+    targets and time axis (the motion), and ``problem.checkpoint_fingerprint()`` if it has one.
+    """
+    if problem is None:
+        return {}
+    out: dict[str, Any] = {"type": f"{type(problem).__module__}.{type(problem).__qualname__}"}
+    fn = getattr(problem, "fun", None)
+    if callable(fn):
+        out["function"] = getattr(fn, "__qualname__", type(fn).__qualname__)
+    cfg = getattr(problem, "config", None)
+    if dataclasses.is_dataclass(cfg) and not isinstance(cfg, type):
+        out["config"] = _canonical(dataclasses.asdict(cfg))
+    scene_cfg = getattr(getattr(problem, "scene", None), "config", None)
+    if dataclasses.is_dataclass(scene_cfg) and not isinstance(scene_cfg, type):
+        out["scene"] = _canonical(dataclasses.asdict(scene_cfg))
+    for name in _PROBLEM_ARRAYS:
+        arr = getattr(problem, name, None)
+        if isinstance(arr, np.ndarray):
+            out[f"{name}_sha256"] = _array_digest(arr)
+    hook = getattr(problem, "checkpoint_fingerprint", None)
+    if callable(hook):
+        out["custom"] = _canonical(hook())
+    return out
 
 
 def make_fingerprint(
-    solver: str, spec: ProblemSpec, seed: int, options: Mapping[str, Any]
+    solver: str,
+    spec: ProblemSpec,
+    seed: int,
+    options: Mapping[str, Any],
+    problem: Any = None,
 ) -> dict[str, Any]:
-    """What must match between a checkpoint and the run that resumes it.
+    """What must match between a checkpoint and the run that resumes it (plain JSON data).
 
     ``options`` should already exclude the fields a resumed run may change (run lengths).
+    ``problem`` adds :func:`describe_problem` (scene and problem configs, motion digests).
     """
-    return {
-        "format": CHECKPOINT_FORMAT,
-        "solver": solver,
-        "dim": spec.dim,
-        "lower": spec.lower.tolist(),
-        "upper": spec.upper.tolist(),
-        "x0": spec.x0.tolist(),
-        "n_constraints": spec.n_constraints,
-        "A_ub": spec.A_ub.tolist(),
-        "b_ub": spec.b_ub.tolist(),
-        "seed": int(seed),
-        "options": dict(options),
-    }
+    return _canonical(
+        {
+            "format": CHECKPOINT_FORMAT,
+            "solver": solver,
+            "dim": spec.dim,
+            "lower": spec.lower.tolist(),
+            "upper": spec.upper.tolist(),
+            "x0": spec.x0.tolist(),
+            "n_constraints": spec.n_constraints,
+            "A_ub": spec.A_ub.tolist(),
+            "b_ub": spec.b_ub.tolist(),
+            "seed": int(seed),
+            "options": dict(options),
+            "problem": describe_problem(problem),
+        }
+    )
 
 
-def save_checkpoint(path: str | os.PathLike[str], payload: Mapping[str, Any]) -> None:
-    """Pickle ``payload`` to ``path`` atomically (temporary file + :func:`os.replace`)."""
+def fingerprint_digest(fingerprint: Mapping[str, Any]) -> str:
+    """SHA-256 of the canonical JSON of a fingerprint."""
+    text = json.dumps(_canonical(dict(fingerprint)), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def save_checkpoint(
+    path: str | os.PathLike[str],
+    meta: Mapping[str, Any],
+    arrays: Mapping[str, npt.ArrayLike] | None = None,
+) -> None:
+    """Write ``meta`` (JSON data) and ``arrays`` as one uncompressed NPZ, atomically."""
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+    members: dict[str, Any] = {k: np.asarray(v) for k, v in (arrays or {}).items()}
+    if "meta" in members:
+        raise SolverError("internal: 'meta' is reserved in a checkpoint")
+    text = json.dumps(_canonical(dict(meta)), allow_nan=True)
+    members["meta"] = np.frombuffer(text.encode(), dtype=np.uint8)
     try:
         with open(tmp, "wb") as fh:
-            pickle.dump(dict(payload), fh, protocol=pickle.HIGHEST_PROTOCOL)
+            np.savez(fh, **members)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, target)
@@ -85,6 +206,76 @@ def save_checkpoint(path: str | os.PathLike[str], payload: Mapping[str, Any]) ->
         # Only left behind when writing failed (or was interrupted) before the replace.
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
+
+
+def _read(path: Path) -> tuple[dict[str, Any], dict[str, npt.NDArray[Any]]]:
+    """Read a checkpoint's meta and arrays without ever unpickling anything."""
+    try:
+        size = path.stat().st_size
+        with open(path, "rb") as fh:
+            head = fh.read(4)
+    except OSError as exc:
+        raise SolverError(
+            f"cannot read checkpoint {path} ({exc.strerror}); {_RESUME_HINT}"
+        ) from exc
+    if head[:1] == b"\x80":
+        raise SolverError(
+            f"{path} is a pickle (the checkpoint format of talos-sts before format "
+            f"{CHECKPOINT_FORMAT}, or not a checkpoint at all); a pickle can run code when "
+            f"loaded, so it is never read. Delete it, or {_RESUME_HINT}"
+        )
+    if head != b"PK\x03\x04":
+        raise SolverError(
+            f"cannot read checkpoint {path}: not an NPZ file; delete it, or {_RESUME_HINT}"
+        )
+    if size > MAX_CHECKPOINT_BYTES:
+        raise SolverError(
+            f"checkpoint {path} is {size} bytes, more than MAX_CHECKPOINT_BYTES="
+            f"{MAX_CHECKPOINT_BYTES}; {_RESUME_HINT}"
+        )
+    try:
+        with zipfile.ZipFile(path) as zf:
+            for info in zf.infolist():
+                if info.compress_type != zipfile.ZIP_STORED or info.file_size > size:
+                    raise SolverError(
+                        f"checkpoint {path} has a compressed or oversized member "
+                        f"{info.filename!r}; talos-sts writes neither. {_RESUME_HINT}"
+                    )
+        with np.load(path, allow_pickle=False) as npz:
+            data = {name: npz[name] for name in npz.files}
+    except SolverError:
+        raise
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as exc:
+        raise SolverError(
+            f"cannot read checkpoint {path} ({type(exc).__name__}: {exc}); delete it, or "
+            f"{_RESUME_HINT}"
+        ) from exc
+    raw = data.pop("meta", None)
+    meta: Any = None
+    if raw is not None and raw.dtype == np.uint8 and raw.ndim == 1:
+        with contextlib.suppress(ValueError):
+            meta = json.loads(raw.tobytes().decode("utf-8"))
+    if not isinstance(meta, dict) or meta.get("magic") != CHECKPOINT_MAGIC:
+        raise SolverError(f"{path} is not a talos-sts solver checkpoint; delete it or pick another")
+    return meta, data
+
+
+def read_checkpoint_meta(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """A checkpoint's JSON ``meta`` (fingerprint, ``nfev``, ``nit``, ...), without checking that
+    it belongs to any run. Never unpickles.
+
+    Raises:
+        SolverError: if the file is a pickle, unreadable, or not a talos-sts checkpoint.
+    """
+    return _read(Path(path))[0]
+
+
+def _leaf_diffs(prefix: str, a: Any, b: Any, out: list[str]) -> None:
+    if isinstance(a, Mapping) and isinstance(b, Mapping):
+        for k in sorted(set(a) | set(b), key=str):
+            _leaf_diffs(f"{prefix}.{k}" if prefix else str(k), a.get(k), b.get(k), out)
+    elif a != b:
+        out.append(f"{prefix}: checkpoint {a!r}, this run {b!r}")
 
 
 def _describe_mismatch(found: Mapping[str, Any], expected: Mapping[str, Any]) -> str:
@@ -99,7 +290,7 @@ def _describe_mismatch(found: Mapping[str, Any], expected: Mapping[str, Any]) ->
             f"this problem has dimension {expected.get('dim')}"
         )
     keys = sorted(set(found) | set(expected))
-    diffs = []
+    diffs: list[str] = []
     for k in keys:
         a, b = found.get(k), expected.get(k)
         if k == "options" and isinstance(a, Mapping) and isinstance(b, Mapping):
@@ -107,11 +298,22 @@ def _describe_mismatch(found: Mapping[str, Any], expected: Mapping[str, Any]) ->
                 if a.get(o) != b.get(o):
                     diffs.append(f"option {o}: checkpoint {a.get(o)!r}, this run {b.get(o)!r}")
         elif k in ("lower", "upper", "x0", "A_ub", "b_ub"):
-            if not np.array_equal(np.asarray(a), np.asarray(b)):
+            if a != b:
                 diffs.append(f"problem {k} differs")
+        elif k == "problem":
+            sub: list[str] = []
+            _leaf_diffs("", a, b, sub)
+            for d in sub:
+                name = d.split(":", 1)[0]
+                if name.endswith("_sha256"):
+                    diffs.append(f"problem {name.removesuffix('_sha256')} (motion) differs")
+                else:
+                    diffs.append(f"problem {d}")
         elif a != b:
             diffs.append(f"{k}: checkpoint {a!r}, this run {b!r}")
-    return "; ".join(diffs) if diffs else "unknown difference"
+    if len(diffs) > 8:
+        diffs = [*diffs[:8], f"and {len(diffs) - 8} more"]
+    return "; ".join(diffs) if diffs else "its fingerprint differs"
 
 
 def load_checkpoint(
@@ -119,34 +321,73 @@ def load_checkpoint(
 ) -> dict[str, Any]:
     """Read a checkpoint and check that it belongs to this run.
 
+    Returns:
+        ``{"meta": dict, "arrays": dict of numpy arrays}`` (layout in the module docstring).
+
     Raises:
-        SolverError: if the file cannot be read, has another format, or was written for a
-            different solver, problem, seed or options (the message says which).
+        SolverError: if the file is a pickle, cannot be read, is malformed, has another format,
+            or was written for a different solver, problem, seed or options (the message says
+            which).
     """
     p = Path(path)
-    try:
-        with open(p, "rb") as fh:
-            payload = pickle.load(fh)
-    except (OSError, pickle.UnpicklingError, EOFError, AttributeError, ImportError) as exc:
+    meta, arrays = _read(p)
+    found = meta.get("fingerprint")
+    if meta.get("format") != CHECKPOINT_FORMAT or not isinstance(found, dict):
         raise SolverError(
-            f"cannot read checkpoint {p} ({type(exc).__name__}: {exc}); "
-            "delete it or run with resume=False"
-        ) from exc
-    if not isinstance(payload, dict) or "fingerprint" not in payload:
-        raise SolverError(f"{p} is not a talos-sts solver checkpoint; delete it or pick another")
-    found = payload["fingerprint"]
-    if found.get("format") != CHECKPOINT_FORMAT:
-        raise SolverError(
-            f"checkpoint {p} has format {found.get('format')!r}, this version reads "
-            f"{CHECKPOINT_FORMAT}; rerun without resume"
+            f"checkpoint {p} has format {meta.get('format')!r}, this version reads "
+            f"{CHECKPOINT_FORMAT}; {_RESUME_HINT}"
         )
-    if found != dict(expected_fingerprint):
-        why = _describe_mismatch(found, expected_fingerprint)
+    expected = _canonical(dict(expected_fingerprint))
+    if fingerprint_digest(found) != fingerprint_digest(expected):
+        why = _describe_mismatch(found, expected)
         raise SolverError(
-            f"cannot resume from checkpoint {p}: {why}. Use the same solver, problem, seed and "
-            "options as the run that wrote it, or run with resume=False to start afresh"
+            f"cannot resume from checkpoint {p}: {why}. A run can only be resumed with the same "
+            f"solver, problem, seed and options as the run that wrote it (a changed one is not "
+            f"resumable): {_RESUME_HINT}"
         )
-    return payload
+    _check_arrays(p, meta, arrays, int(found["dim"]))
+    return {"meta": meta, "arrays": arrays}
+
+
+def _check_arrays(
+    path: Path, meta: Mapping[str, Any], arrays: dict[str, npt.NDArray[Any]], dim: int
+) -> None:
+    def bad(why: str) -> SolverError:
+        return SolverError(f"checkpoint {path} is malformed ({why}); delete it, or {_RESUME_HINT}")
+
+    for name, dtype in _ARRAYS.items():
+        if name not in arrays:
+            raise bad(f"no array {name!r}")
+        if arrays[name].dtype != dtype:
+            raise bad(f"{name} has dtype {arrays[name].dtype}, expected {np.dtype(dtype)}")
+    X, fun, terms, cons = (arrays[k] for k in ("X", "fun", "terms", "constraints"))
+    sizes, times = arrays["batch_sizes"], arrays["batch_elapsed_s"]
+    n = X.shape[0] if X.ndim == 2 else -1
+    term_names = meta.get("term_names")
+    cons_names = meta.get("constraint_names")
+    if not (isinstance(term_names, list) and all(isinstance(s, str) for s in term_names)):
+        raise bad("term_names is not a list of names")
+    if not (isinstance(cons_names, list) and all(isinstance(s, str) for s in cons_names)):
+        raise bad("constraint_names is not a list of names")
+    shapes_ok = (
+        X.shape == (n, dim)
+        and fun.shape == (n,)
+        and terms.shape == (n, len(term_names))
+        and cons.shape == (n, len(cons_names))
+        and sizes.ndim == 1
+        and times.shape == sizes.shape
+        and bool(np.all(sizes >= 1))
+        and int(sizes.sum()) == n
+        and meta.get("nfev") == n
+    )
+    if not shapes_ok:
+        raise bad("array shapes disagree with each other or with the problem")
+    if not (np.all(np.isfinite(X)) and np.all(np.isfinite(times))):
+        raise bad("non-finite points or times")
+    for key in ("nit", "elapsed_s"):
+        v = meta.get(key)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+            raise bad(f"{key} is {v!r}")
 
 
 class Checkpointer:
@@ -163,33 +404,62 @@ class Checkpointer:
         self, path: str | os.PathLike[str], fingerprint: Mapping[str, Any], resume: bool
     ) -> None:
         self.path = Path(path)
-        self.fingerprint = dict(fingerprint)
+        self.fingerprint = _canonical(dict(fingerprint))
         self.resume = bool(resume)
 
-    def load(self, recorder: Recorder) -> Any | None:
-        """Restore ``recorder`` and return the solver state, or ``None`` for a fresh start."""
+    def check(self) -> None:
+        """With ``resume``, refuse an unusable checkpoint before the solver does any work."""
+        if self.resume and self.path.exists():
+            load_checkpoint(self.path, self.fingerprint)
+
+    def load(self, recorder: Recorder) -> bool:
+        """Queue the logged evaluations in ``recorder`` for replay; ``False``: a fresh start.
+
+        The solver then runs from its seed as usual; :meth:`Recorder.evaluate` answers its
+        first batches from the log (no re-evaluation) and evaluates live afterwards.
+        """
+        recorder.keep_log = True
         if not self.resume:
-            return None
+            return False
         if not self.path.exists():
             logger.info("no checkpoint at %s yet; starting a fresh run", self.path)
-            return None
+            return False
         payload = load_checkpoint(self.path, self.fingerprint)
-        recorder.load_state_dict(payload["recorder"])
+        meta, arrays = payload["meta"], payload["arrays"]
+        recorder.queue_replay(
+            X=arrays["X"],
+            fun=arrays["fun"],
+            terms=arrays["terms"],
+            term_names=tuple(meta["term_names"]),
+            constraints=arrays["constraints"] if meta.get("has_constraints") else None,
+            constraint_names=tuple(meta["constraint_names"]),
+            batch_sizes=arrays["batch_sizes"],
+            batch_elapsed_s=arrays["batch_elapsed_s"],
+            elapsed_s=float(meta["elapsed_s"]),
+        )
         logger.info(
-            "resumed from %s after %d evaluations (%d generations)",
+            "resuming from %s: replaying %d logged evaluations (%d generations)",
             self.path,
-            recorder.nfev,
-            recorder.nit,
+            int(meta["nfev"]),
+            int(meta["nit"]),
         )
-        return payload["state"]
+        return True
 
-    def save(self, recorder: Recorder, state: Any) -> None:
-        """Write the recorder's and the solver's state."""
-        save_checkpoint(
-            self.path,
-            {
-                "fingerprint": self.fingerprint,
-                "recorder": recorder.state_dict(),
-                "state": state,
-            },
-        )
+    def save(self, recorder: Recorder) -> None:
+        """Write the recorder's evaluation log (skipped while it is still replaying the file)."""
+        if recorder.replaying:
+            return
+        log = recorder.log_arrays()
+        meta = {
+            "magic": CHECKPOINT_MAGIC,
+            "format": CHECKPOINT_FORMAT,
+            "fingerprint": self.fingerprint,
+            "fingerprint_sha256": fingerprint_digest(self.fingerprint),
+            "term_names": list(log.pop("term_names")),
+            "constraint_names": list(log.pop("constraint_names")),
+            "has_constraints": bool(log.pop("has_constraints")),
+            "nfev": recorder.nfev,
+            "nit": recorder.nit,
+            "elapsed_s": recorder.elapsed_s,
+        }
+        save_checkpoint(self.path, meta, log)

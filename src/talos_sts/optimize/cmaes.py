@@ -10,8 +10,9 @@ and, unlike SLSQP, no finite-difference gradients.
 * Each generation is ONE batch of ``popsize`` points; the first batch also holds ``x0`` (the mean
   the search starts from), so its cost is known (``fun0``) and it can be the best point.
 * Randomness: ``cma`` draws from the global ``numpy.random`` state unless given a ``randn``
-  function; we give it one backed by ``numpy.random.default_rng(seed)`` (pickled with the
-  strategy, so a resumed run continues the same stream). The global state is never touched.
+  function; we give it one backed by ``numpy.random.default_rng(seed)``, so a resumed run,
+  which rebuilds the strategy from the seed and replays the logged generations, continues the
+  same stream. The global state is never touched.
 * Constraints are handled by feasibility-first ranking: infeasible points get a fitness worse
   than every feasible point of their generation, ordered by their total violation. Since CMA-ES
   uses only the ranking, no penalty weight is needed.
@@ -82,10 +83,7 @@ class CMAESOptions(SolverOptions):
 
 
 class GeneratorRandn:
-    """``cma``'s ``randn(lam, N)`` hook backed by a seeded :class:`numpy.random.Generator`.
-
-    A module-level class (not a lambda) so that it pickles with the strategy.
-    """
+    """``cma``'s ``randn(lam, N)`` hook backed by a seeded :class:`numpy.random.Generator`."""
 
     def __init__(self, rng: np.random.Generator) -> None:
         self.rng = rng
@@ -146,15 +144,12 @@ class CMAESSolver(Solver):
     ) -> tuple[bool, str]:
         """Run (or resume) CMA-ES; checkpoint after every generation."""
         spec = recorder.spec
-        state = checkpoint.load(recorder) if checkpoint is not None else None
-        if state is None:
-            es = self._make_strategy(spec, seed)
-            first = True
-        else:
-            es = state["strategy"]
-            # Run lengths and tolerances may change on resume; the rest is in the fingerprint.
-            es.opts.set(self._stop_options())
-            first = False
+        # A resumed run starts from the seed too: the recorder replays the logged generations
+        # (run lengths and tolerances may differ from the first session's; they apply throughout).
+        if checkpoint is not None:
+            checkpoint.load(recorder)
+        es = self._make_strategy(spec, seed)
+        first = True
         tol = recorder.feasibility_tol
 
         while True:
@@ -184,4 +179,4 @@ class CMAESSolver(Solver):
             first = False
             recorder.nit = int(es.countiter)
             if checkpoint is not None:
-                checkpoint.save(recorder, {"strategy": es})
+                checkpoint.save(recorder)

@@ -3,8 +3,8 @@
 Why pymoo: it is maintained, its GA has an **ask/tell** interface (we ask for a whole generation,
 evaluate it as ONE batch with :meth:`BatchProblem.evaluate`, and tell the costs back, so a
 simulator can run the population's rollouts in parallel), every random draw goes through the
-algorithm's own seeded :class:`numpy.random.Generator` (no global random state), and the
-algorithm object, generator included, can be pickled for checkpoints.
+algorithm's own seeded :class:`numpy.random.Generator` (no global random state), so a checkpoint
+needs only the seed and the logged evaluations: replaying them rebuilds the same algorithm.
 
 The GA: binary tournament selection (feasible beats infeasible, then lower cost, or lower total
 violation among infeasible ones; ties by a coin flip), simulated binary crossover (SBX) and
@@ -120,8 +120,7 @@ def binary_tournament(
     """Winner of each pair of ``P`` (shape ``(n, 2)``): if either is infeasible the smaller
     violation wins, otherwise the smaller cost; ties by a coin flip. Returns shape ``(n, 1)``.
 
-    Same rule as pymoo's ``comp_by_cv_and_fitness``, vectorised, and a module-level function so
-    that the algorithm (which holds a reference to it) can be pickled for checkpoints.
+    Same rule as pymoo's ``comp_by_cv_and_fitness``, vectorised.
     """
     if P.ndim != 2 or P.shape[1] != 2:
         raise ConfigError(f"binary tournament needs pairs, got index array of shape {P.shape}")
@@ -204,15 +203,12 @@ class GASolver(Solver):
         """Run (or resume) the GA; checkpoint after every generation."""
         o = self._opts()
         spec = recorder.spec
-        state = checkpoint.load(recorder) if checkpoint is not None else None
-        if state is None:
-            algorithm = self._make_algorithm(spec, seed)
-            trace: list[tuple[float, float]] = []
-            started = False
-        else:
-            algorithm = state["algorithm"]
-            trace = list(state["trace"])
-            started = bool(state["started"])
+        # A resumed run starts from the seed too: the recorder replays the logged generations.
+        if checkpoint is not None:
+            checkpoint.load(recorder)
+        algorithm = self._make_algorithm(spec, seed)
+        trace: list[tuple[float, float]] = []
+        started = False
         n_g = spec.n_constraints + spec.n_linear
 
         while True:
@@ -248,6 +244,4 @@ class GASolver(Solver):
             started = True
             trace.append((recorder.best_violation, recorder.best_fun))
             if checkpoint is not None:
-                checkpoint.save(
-                    recorder, {"algorithm": algorithm, "trace": trace, "started": started}
-                )
+                checkpoint.save(recorder)
