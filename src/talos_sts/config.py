@@ -11,12 +11,37 @@ A config file has one table per section, named after the dataclass it fills::
 
 On the command line ``--set scene.seat_height=0.32 --set problem.k.head=2`` does the same.
 Unknown sections or fields are errors that list the valid names.
+
+Every value is checked when its dataclass is built, whatever its source (``--set``, TOML, JSON,
+Python): numbers must be finite and within the range :data:`RANGES` gives for the field, so a
+bad value is a :class:`~talos_sts.errors.ConfigError` naming the field and its range before any
+work (nothing is allocated or simulated). The ranges (units: m, s, deg, N; closed intervals
+unless marked open ``(``) are::
+
+    SceneConfig    seat_height [0.2, 0.6] m, seat_depth [0.2, 0.8] m,
+                   seat_front_behind_knee [-0.1, 0.3] m, shank_tilt_deg [-20, 30] deg,
+                   seated_shoulder_flexion_deg [-30, 90] deg, seated_elbow_flexion_deg [0, 120]
+                   deg, timestep [1e-4, 0.01] s, friction [0.05, 5], hand_force_max (0, 2000] N,
+                   armature [0, 10] kg m^2, gains: one (group, kp, kv) per group with
+                   kp (0, 1e5] N m/rad and kv [0, 1e4] N m s/rad
+    StandUpConfig  m [1, 100] (integer), lower [0, 5000] N, upper (0, 5000] N, x0 [0, 5000] N,
+                   settle_s [0, 10] s, cost_dt [1e-3, 0.1] s, peak_force_limit (0, 5000] N or
+                   none, pull_scales 1..10 factors in (0, 5], pull_shifts_s 1..10 shifts in
+                   [-1, 1] s (at most 25 combinations)
+    CostWeights    head, foot_pitch, torso_vel, weights, torque, hand_contact [0, 1e6]
+    RetargetConfig time_scale [0.1, 10], max_shoulder_deg [0, 90] deg, blend_s [0, 5] s,
+                   dt [1e-3, 0.1] s
+
+A rollout is at most :data:`MAX_ROLLOUT_STEPS` steps ((motion + settle_s) / timestep), checked
+before its arrays are allocated. Solver options have their ranges in their own docstrings.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import math
+import numbers
 import sys
 import typing
 from collections.abc import Iterable, Mapping
@@ -34,26 +59,227 @@ else:  # pragma: no cover
 
 T = TypeVar("T")
 
+#: Most simulation steps of one rollout, (motion + settle) / timestep; e.g. 20 s at 0.1 ms.
+MAX_ROLLOUT_STEPS = 200_000
+
+
+@dataclasses.dataclass(frozen=True)
+class Range:
+    """The valid values of a numeric config field: ``lo .. hi`` (``unit``), ends included unless
+    ``lo_open``/``hi_open``; ``integer``: whole numbers only; ``optional``: ``None`` allowed;
+    ``label`` replaces ``Class.field`` at the start of the error message."""
+
+    lo: float
+    hi: float
+    unit: str = ""
+    lo_open: bool = False
+    hi_open: bool = False
+    integer: bool = False
+    optional: bool = False
+    label: str = ""
+
+    def text(self) -> str:
+        u = f" {self.unit}" if self.unit else ""
+        lo = f"> {self.lo:g}" if self.lo_open else f">= {self.lo:g}"
+        hi = f"< {self.hi:g}" if self.hi_open else f"<= {self.hi:g}"
+        kind = " (an integer)" if self.integer else ""
+        none = " (or left out)" if self.optional else ""
+        return f"{lo} and {hi}{u}{kind}{none}"
+
+    def contains(self, v: Any) -> bool:
+        if isinstance(v, bool) or not isinstance(v, numbers.Real):
+            return False
+        if self.integer and not isinstance(v, numbers.Integral):
+            return False
+        try:
+            x = float(v)
+        except OverflowError:
+            return False
+        if not math.isfinite(x):
+            return False
+        above = x > self.lo if self.lo_open else x >= self.lo
+        below = x < self.hi if self.hi_open else x <= self.hi
+        return above and below
+
+    def check(self, where: str, v: Any) -> None:
+        if v is None and self.optional:
+            return
+        if not self.contains(v):
+            raise ConfigError(f"{self.label or where} must be {self.text()}; got {v!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class Items:
+    """A tuple field: ``min_len .. max_len`` numbers, each within ``each``."""
+
+    each: Range
+    min_len: int
+    max_len: int
+
+    def check(self, where: str, v: Any) -> None:
+        if not isinstance(v, tuple) or not self.min_len <= len(v) <= self.max_len:
+            raise ConfigError(
+                f"{where} must be a list of {self.min_len} to {self.max_len} numbers, each "
+                f"{self.each.text()}; got {v!r}"
+            )
+        for i, x in enumerate(v):
+            if not self.each.contains(x):
+                raise ConfigError(f"{where}[{i}] must be {self.each.text()}; got {x!r} (in {v!r})")
+
+
+@dataclasses.dataclass(frozen=True)
+class Gains:
+    """``SceneConfig.gains``: one ``(group, kp, kv)`` per joint group."""
+
+    kp: Range
+    kv: Range
+
+    def check(self, where: str, v: Any) -> None:
+        ok = isinstance(v, tuple) and all(
+            isinstance(g, tuple) and len(g) == 3 and isinstance(g[0], str) for g in v
+        )
+        if not ok:
+            raise ConfigError(
+                f"{where} must be a list of [group, kp, kv] triples, e.g. "
+                f'[["leg", 3000.0, 150.0], ...]; got {v!r}'
+            )
+        for g, kp, kv in v:
+            self.kp.check(f"{where} kp of {g!r}", kp)
+            self.kv.check(f"{where} kv of {g!r}", kv)
+
+
+@dataclasses.dataclass(frozen=True)
+class Nested:
+    """A field holding another config dataclass (by class name: no import cycles)."""
+
+    class_name: str
+
+    def check(self, where: str, v: Any) -> None:
+        if type(v).__name__ != self.class_name:
+            raise ConfigError(f"{where} must be a {self.class_name} table; got {v!r}")
+
+
+Rule = Range | Items | Gains | Nested
+
+_KP = Range(0.0, 1e5, "N m/rad", lo_open=True)
+_KV = Range(0.0, 1e4, "N m s/rad")
+_K = Range(0.0, 1e6)
+_FORCE = Range(0.0, 5000.0, "N")
+
+#: The valid range of every numeric field of the config dataclasses, by class name (see the
+#: module docstring). :func:`check_fields` applies them in each class's ``__post_init__``.
+RANGES: dict[str, dict[str, Rule]] = {
+    "SceneConfig": {
+        "seat_height": Range(0.2, 0.6, "m"),
+        "seat_depth": Range(0.2, 0.8, "m"),
+        "seat_front_behind_knee": Range(-0.1, 0.3, "m"),
+        "shank_tilt_deg": Range(-20.0, 30.0, "deg"),
+        "seated_shoulder_flexion_deg": Range(-30.0, 90.0, "deg"),
+        "seated_elbow_flexion_deg": Range(0.0, 120.0, "deg"),
+        "timestep": Range(1e-4, 0.01, "s"),
+        "friction": Range(0.05, 5.0),
+        "hand_force_max": Range(0.0, 2000.0, "N", lo_open=True),
+        "gains": Gains(_KP, _KV),
+        "armature": Range(0.0, 10.0, "kg m^2"),
+    },
+    "StandUpConfig": {
+        "m": Range(1, 100, integer=True, label="StandUpConfig.m: the RBF count m"),
+        "lower": _FORCE,
+        "upper": Range(0.0, 5000.0, "N", lo_open=True),
+        "x0": _FORCE,
+        "settle_s": Range(0.0, 10.0, "s"),
+        "cost_dt": Range(1e-3, 0.1, "s"),
+        "k": Nested("CostWeights"),
+        "peak_force_limit": Range(0.0, 5000.0, "N", lo_open=True, optional=True),
+        "pull_scales": Items(Range(0.0, 5.0, lo_open=True), 1, 10),
+        "pull_shifts_s": Items(Range(-1.0, 1.0, "s"), 1, 10),
+    },
+    "CostWeights": {
+        name: _K
+        for name in ("head", "foot_pitch", "torso_vel", "weights", "torque", "hand_contact")
+    },
+    "RetargetConfig": {
+        "time_scale": Range(0.1, 10.0),
+        "max_shoulder_deg": Range(0.0, 90.0, "deg"),
+        "blend_s": Range(0.0, 5.0, "s"),
+        "dt": Range(1e-3, 0.1, "s"),
+    },
+}
+
+
+def check_fields(obj: Any) -> None:
+    """Validate a config dataclass instance: every field with a rule in :data:`RANGES` is within
+    it, every other ``float``/``int`` field is a finite number, every ``bool`` field is true or
+    false, every ``str`` field a string. Call at the top of ``__post_init__``.
+
+    Raises:
+        ConfigError: naming the field, its valid range and the value found.
+    """
+    cls = type(obj).__name__
+    rules = RANGES.get(cls, {})
+    for f in dataclasses.fields(obj):
+        where, v = f"{cls}.{f.name}", getattr(obj, f.name)
+        rule = rules.get(f.name)
+        kind = str(f.type).replace(" ", "")
+        if rule is not None:
+            rule.check(where, v)
+        elif kind == "bool":
+            if not isinstance(v, bool):
+                raise ConfigError(f"{where} must be true or false; got {v!r}")
+        elif kind == "str":
+            if not isinstance(v, str):
+                raise ConfigError(f"{where} must be a string; got {v!r}")
+        elif kind in ("float", "int", "float|None", "int|None"):
+            Range(-math.inf, math.inf, optional="None" in kind).check(where, v)
+
+
+def check_rollout_steps(motion_s: float, settle_s: float, timestep: float) -> int:
+    """Steps of a rollout of ``motion_s + settle_s`` seconds; refuse more than
+    :data:`MAX_ROLLOUT_STEPS` (or non-finite times) before anything is allocated."""
+    total = float(motion_s) + float(settle_s)
+    if not (math.isfinite(total) and total >= 0 and math.isfinite(timestep) and timestep > 0):
+        raise ConfigError(
+            f"a rollout needs finite times: motion {motion_s!r} s, settle {settle_s!r} s, "
+            f"timestep {timestep!r} s"
+        )
+    n = round(total / timestep)
+    if n > MAX_ROLLOUT_STEPS:
+        raise ConfigError(
+            f"the rollout would be {n} steps ((motion {motion_s:g} s + settle {settle_s:g} s) / "
+            f"timestep {timestep:g} s); at most MAX_ROLLOUT_STEPS={MAX_ROLLOUT_STEPS}: use a "
+            "larger scene.timestep, a shorter settle or a shorter motion"
+        )
+    return n
+
 
 def from_dict(cls: type[T], data: Mapping[str, Any]) -> T:
     """Build dataclass ``cls`` from a mapping, recursing into dataclass-typed fields."""
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{cls.__name__} settings must be a table of field = value; got {data!r}")
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
     unknown = set(data) - set(fields)
     if unknown:
         raise ConfigError(
-            f"unknown {cls.__name__} field(s) {', '.join(sorted(unknown))}; "
+            f"unknown {cls.__name__} field(s) {', '.join(sorted(map(str, unknown)))}; "
             f"choose {', '.join(fields)}"
         )
     kwargs: dict[str, Any] = {}
     for name, value in data.items():
-        hint = hints[name]
-        if dataclasses.is_dataclass(hint) and isinstance(value, Mapping):
+        hint, where = hints[name], f"{cls.__name__}.{name}"
+        if dataclasses.is_dataclass(hint):
+            if not isinstance(value, Mapping):
+                raise ConfigError(
+                    f"{where} must be a table of {hint.__name__} fields (e.g. [problem.k]); "
+                    f"got {value!r}"
+                )
             kwargs[name] = from_dict(hint, value)  # type: ignore[arg-type]
         elif isinstance(value, list):
+            if typing.get_origin(hint) is not tuple:
+                raise ConfigError(f"{where} takes one value, not a list; got {value!r}")
             kwargs[name] = tuple(tuple(v) if isinstance(v, list) else v for v in value)
         else:
-            kwargs[name] = _scalar(f"{cls.__name__}.{name}", hint, value)
+            kwargs[name] = _scalar(where, hint, value)
     try:
         return cls(**kwargs)
     except TypeError as exc:
@@ -68,7 +294,10 @@ def _scalar(where: str, hint: Any, value: Any) -> Any:
     if bool in allowed and isinstance(value, bool):
         return value
     if float in allowed and isinstance(value, (int, float)) and not isinstance(value, bool):
-        return float(value)
+        try:
+            return float(value)
+        except OverflowError:
+            raise ConfigError(f"{where} must be a finite number; got {value!r}") from None
     if int in allowed and isinstance(value, int) and not isinstance(value, bool):
         return value
     if str in allowed and isinstance(value, str):
@@ -92,11 +321,31 @@ def load_sections(path: Path) -> dict[str, Any]:
     except OSError as exc:
         raise ConfigError(f"cannot read config {path}: {exc.strerror}") from exc
     try:
-        if path.suffix == ".json":
-            return dict(json.loads(text))
-        return tomllib.loads(text)
-    except (ValueError, tomllib.TOMLDecodeError) as exc:
-        raise ConfigError(f"config {path} is not valid {path.suffix[1:].upper()}: {exc}") from exc
+        data = json.loads(text) if path.suffix == ".json" else tomllib.loads(text)
+    except (ValueError, RecursionError, tomllib.TOMLDecodeError) as exc:
+        fmt = "JSON" if path.suffix == ".json" else "TOML"
+        raise ConfigError(f"config {path} is not valid {fmt}: {exc}") from exc
+    return check_sections(data, str(path))
+
+
+def check_sections(data: Any, where: str = "config") -> dict[str, Any]:
+    """``data`` must be a table of tables (one per section); return it as a dict.
+
+    Raises:
+        ConfigError: naming the section that is not a table (e.g. ``scene = 3``).
+    """
+    if not isinstance(data, Mapping):
+        raise ConfigError(
+            f"{where} must hold a table of sections ({{'scene': {{...}}, 'problem': {{...}}}}); "
+            f"got a {type(data).__name__}"
+        )
+    for name, section in data.items():
+        if not isinstance(section, Mapping):
+            raise ConfigError(
+                f"section {name!r} of {where} must be a table of field = value "
+                f"(e.g. [{name}] in TOML); got {section!r}"
+            )
+    return dict(data)
 
 
 def save_sections(path: Path, sections: Mapping[str, Any]) -> None:
@@ -129,6 +378,16 @@ def parse_overrides(items: Iterable[str], sections: Iterable[str]) -> dict[str, 
         node = out
         for p in parts[:-1]:
             node = node.setdefault(p, {})
+            if not isinstance(node, dict):
+                raise ConfigError(
+                    f"override {item!r} sets a field inside {p!r}, which an earlier override "
+                    "set to a value; give one or the other"
+                )
+        if isinstance(node.get(parts[-1]), dict):
+            raise ConfigError(
+                f"override {item!r} replaces the table {key.strip()!r} that other overrides "
+                "set fields of; give one or the other"
+            )
         node[parts[-1]] = _parse_value(raw.strip())
     return out
 
@@ -141,7 +400,12 @@ def _parse_value(raw: str) -> Any:
 
 
 def merge(base: Mapping[str, Any], extra: Mapping[str, Any]) -> dict[str, Any]:
+    """``extra`` over ``base``, recursively (a table in ``extra`` replaces a value in ``base``)."""
     out = dict(base)
     for k, v in extra.items():
-        out[k] = merge(out.get(k, {}), v) if isinstance(v, Mapping) else v
+        if isinstance(v, Mapping):
+            old = out.get(k)
+            out[k] = merge(old if isinstance(old, Mapping) else {}, v)
+        else:
+            out[k] = v
     return out

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from talos_sts.errors import ConfigError
+from talos_sts.config import check_fields
 
 #: The paper's four terms (eq. 6), always part of J.
 TERM_NAMES = ("head", "foot_pitch", "torso_vel", "weights")
@@ -33,6 +33,7 @@ class CostWeights:
     weights ~ 1e5 N^2 before weighting), so none swamps the others. ``torque`` (K5) and
     ``hand_contact`` (K6) are 0 by default, which is the paper's J; set them to look for a pull
     the real robot can deliver (no joint pinned at its torque limit, no hand on the floor).
+    Each K must be in [0, 1e6] (finite).
     """
 
     head: float = 1.0
@@ -43,8 +44,7 @@ class CostWeights:
     hand_contact: float = 0.0
 
     def __post_init__(self) -> None:
-        if min(self.values()) < 0:
-            raise ConfigError("cost weights K must be >= 0 (eq. 6)")
+        check_fields(self)  # every K finite, in [0, 1e6] (talos_sts.config.RANGES)
 
     def values(self) -> tuple[float, ...]:
         """K of every term, in ``ALL_TERM_NAMES`` order."""

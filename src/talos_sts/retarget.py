@@ -24,7 +24,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from talos_sts.errors import ConfigError
+from talos_sts.config import check_fields
 from talos_sts.motion import read_motion
 from talos_sts.motion.processing import ProcessedDemo, ProcessingConfig, process
 from talos_sts.motion.synthetic import demo_path
@@ -42,8 +42,7 @@ class RetargetConfig:
     dt: float = 0.01  # [s] of the target samples
 
     def __post_init__(self) -> None:
-        if self.time_scale <= 0 or self.dt <= 0 or self.blend_s < 0:
-            raise ConfigError("time_scale and dt must be > 0, blend_s >= 0")
+        check_fields(self)  # finite and within talos_sts.config.RANGES["RetargetConfig"]
 
 
 @dataclass

@@ -31,6 +31,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from talos_sts.config import check_fields
 from talos_sts.errors import ConfigError, ModelError
 
 log = logging.getLogger(__name__)
@@ -73,7 +74,10 @@ def joint_group(name: str) -> str:
 
 @dataclass(frozen=True)
 class SceneConfig:
-    """Everything that defines the simulated scene. Lengths in metres, angles in degrees."""
+    """Everything that defines the simulated scene. Lengths in metres, angles in degrees.
+
+    Every field's valid range is in :data:`talos_sts.config.RANGES` (checked on construction).
+    """
 
     urdf_variant: str = "talos_reduced"
     collision: str = "primitives"
@@ -97,6 +101,7 @@ class SceneConfig:
     armature: float = 0.05  # [kg m^2] reflected rotor inertia on every joint, for stiff servos
 
     def __post_init__(self) -> None:
+        check_fields(self)  # finite and within talos_sts.config.RANGES["SceneConfig"]
         if self.urdf_variant not in URDF_VARIANTS:
             raise ConfigError(
                 f"unknown urdf_variant {self.urdf_variant!r}; choose {', '.join(URDF_VARIANTS)}"
@@ -105,19 +110,12 @@ class SceneConfig:
             raise ConfigError(
                 f"unknown collision model {self.collision!r}; choose {', '.join(COLLISION_MODELS)}"
             )
-        if not 0.2 <= self.seat_height <= 0.6:
-            raise ConfigError(f"seat_height {self.seat_height} m is outside 0.2..0.6 m")
-        if not 0.0 < self.timestep <= 0.01:
-            raise ConfigError(f"timestep {self.timestep} s must be in (0, 0.01]")
-        if not -20.0 <= self.shank_tilt_deg <= 30.0:
-            raise ConfigError(f"shank_tilt_deg {self.shank_tilt_deg} is outside -20..30 degrees")
-        if self.hand_force_max <= 0 or self.friction <= 0 or self.armature < 0:
-            raise ConfigError("hand_force_max and friction must be > 0, armature >= 0")
-        groups = {g for g, _, _ in self.gains}
-        if groups != set(DEFAULT_GAINS):
-            raise ConfigError(f"gains must name exactly the groups {', '.join(DEFAULT_GAINS)}")
-        if any(kp <= 0 or kv < 0 for _, kp, kv in self.gains):
-            raise ConfigError("gains need kp > 0 and kv >= 0")
+        groups = [g for g, _, _ in self.gains]
+        if sorted(groups) != sorted(DEFAULT_GAINS):
+            raise ConfigError(
+                f"SceneConfig.gains must name each of the groups {', '.join(DEFAULT_GAINS)} "
+                f"once; got {', '.join(groups) or 'none'}"
+            )
 
     def gain(self, group: str) -> tuple[float, float]:
         """(kp [N m/rad], kv [N m s/rad]) of a joint group."""

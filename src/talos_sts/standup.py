@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from talos_sts.config import check_fields, check_rollout_steps
 from talos_sts.costs import (
     CostWeights,
     foot_pitch_term,
@@ -41,7 +42,10 @@ log = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class StandUpConfig:
-    """The optimisation problem's settings. Forces in N, times in s."""
+    """The optimisation problem's settings. Forces in N, times in s.
+
+    Every field's valid range is in :data:`talos_sts.config.RANGES` (checked on construction).
+    """
 
     m: int = 6
     width_form: str = "paper"
@@ -62,24 +66,21 @@ class StandUpConfig:
     robust: str = "mean"
 
     def __post_init__(self) -> None:
-        if self.m < 1:
-            raise ConfigError(f"the RBF count m must be >= 1; got {self.m}")
+        check_fields(self)  # finite and within talos_sts.config.RANGES["StandUpConfig"]
         if self.width_form not in ("paper", "standard"):
             raise ConfigError(f"unknown width_form {self.width_form!r}; choose paper, standard")
-        if not self.lower < self.upper or self.lower < 0:
+        if not self.lower < self.upper:
             raise ConfigError(
-                f"weight bounds need 0 <= lower < upper; got {self.lower}, {self.upper}"
+                f"StandUpConfig weight bounds need lower < upper; got {self.lower}, {self.upper}"
             )
         if not self.lower <= self.x0 <= self.upper:
-            raise ConfigError(f"x0 {self.x0} N is outside the bounds [{self.lower}, {self.upper}]")
-        if self.settle_s < 0 or self.cost_dt <= 0:
-            raise ConfigError("settle_s must be >= 0 and cost_dt > 0")
-        if self.peak_force_limit is not None and self.peak_force_limit <= 0:
-            raise ConfigError("peak_force_limit must be > 0 N")
-        if not self.pull_scales or min(self.pull_scales) <= 0 or not self.pull_shifts_s:
             raise ConfigError(
-                "pull_scales needs at least one factor, all > 0, and pull_shifts_s at least one "
-                "shift [s]; (1.0,) and (0.0,) give the paper's J"
+                f"StandUpConfig.x0 {self.x0} N is outside the bounds [{self.lower}, {self.upper}]"
+            )
+        if len(self.pull_scales) * len(self.pull_shifts_s) > 25:
+            raise ConfigError(
+                "StandUpConfig.pull_scales x pull_shifts_s must be at most 25 replays per "
+                f"candidate; got {len(self.pull_scales)} x {len(self.pull_shifts_s)}"
             )
         if self.robust not in ("mean", "max"):
             raise ConfigError(f"unknown robust {self.robust!r}; choose mean, max")
@@ -120,7 +121,8 @@ class StandUpProblem(BatchProblem):
         self.sim = sim or Simulator(scene)
         dt = scene.model.opt.timestep
         self.motion_s = trajectory.duration
-        self.n_steps = round((self.motion_s + cfg.settle_s) / dt)
+        # Bounded before anything is allocated (talos_sts.config.MAX_ROLLOUT_STEPS).
+        self.n_steps = check_rollout_steps(self.motion_s, cfg.settle_s, dt)
         self.time = np.arange(1, self.n_steps + 1) * dt  # [s] after each step
         self.targets = trajectory.targets_at(scene, self.time)
         self.phase = np.clip(self.time / self.motion_s, 0.0, 1.0)
