@@ -92,3 +92,181 @@ def test_values_of_the_wrong_type_name_the_field_and_the_type_it_needs(
 def test_integers_are_accepted_where_numbers_are_expected() -> None:
     cfg = from_dict(StandUpConfig, {"upper": 200, "peak_force_limit": 250})
     assert cfg.upper == 200.0 and isinstance(cfg.upper, float)
+
+
+# -- every value is checked whatever its source ----------------------------------------------
+
+NAN, INF = float("nan"), float("inf")
+
+
+@pytest.mark.parametrize(
+    ("cls", "data", "message"),
+    [
+        (StandUpConfig, {"m": NAN}, "StandUpConfig.m must be an integer; got nan"),
+        (StandUpConfig, {"m": 101}, "<= 100 (an integer); got 101"),
+        (StandUpConfig, {"cost_dt": 1000}, "StandUpConfig.cost_dt must be >= 0.001 and <= 0.1 s"),
+        (StandUpConfig, {"settle_s": NAN}, "StandUpConfig.settle_s must be >= 0 and <= 10 s"),
+        (StandUpConfig, {"settle_s": INF}, "settle_s must be >= 0 and <= 10 s; got inf"),
+        (StandUpConfig, {"settle_s": 1e9}, "settle_s must be >= 0 and <= 10 s"),
+        (StandUpConfig, {"lower": NAN}, "StandUpConfig.lower must be >= 0 and <= 5000 N"),
+        (StandUpConfig, {"upper": INF}, "StandUpConfig.upper must be > 0 and <= 5000 N"),
+        (StandUpConfig, {"x0": NAN}, "StandUpConfig.x0 must be"),
+        (StandUpConfig, {"peak_force_limit": NAN}, "peak_force_limit must be > 0 and <= 5000 N"),
+        (StandUpConfig, {"pull_scales": [1.0, NAN]}, "StandUpConfig.pull_scales[1] must be > 0"),
+        (StandUpConfig, {"pull_scales": [0.0]}, "pull_scales[0] must be > 0 and <= 5"),
+        (StandUpConfig, {"pull_scales": []}, "pull_scales must be a list of 1 to 10 numbers"),
+        (StandUpConfig, {"pull_shifts_s": [1.5]}, "pull_shifts_s[0] must be >= -1 and <= 1 s"),
+        (StandUpConfig, {"pull_shifts_s": [INF]}, "pull_shifts_s[0] must be >= -1 and <= 1 s"),
+        (StandUpConfig, {"pull_scales": [1.0] * 6, "pull_shifts_s": [0.0] * 5}, "at most 25"),
+        (StandUpConfig, {"m": 3.0}, "StandUpConfig.m must be an integer"),
+        (StandUpConfig, {"k": 3}, "StandUpConfig.k must be a table of CostWeights fields"),
+        (StandUpConfig, {"upper": 10**400}, "StandUpConfig.upper must be a finite number"),
+        (StandUpConfig, {"robust": ["mean"]}, "StandUpConfig.robust takes one value"),
+        (CostWeights, {"head": NAN}, "CostWeights.head must be >= 0 and <= 1e+06; got nan"),
+        (CostWeights, {"torque": -1}, "CostWeights.torque must be >= 0"),
+        (
+            SceneConfig,
+            {"hand_force_max": NAN},
+            "SceneConfig.hand_force_max must be > 0 and <= 2000",
+        ),
+        (SceneConfig, {"friction": NAN}, "SceneConfig.friction must be >= 0.05 and <= 5"),
+        (SceneConfig, {"friction": INF}, "SceneConfig.friction must be"),
+        (SceneConfig, {"armature": NAN}, "SceneConfig.armature must be >= 0 and <= 10 kg m^2"),
+        (SceneConfig, {"seat_height": NAN}, "SceneConfig.seat_height must be >= 0.2 and <= 0.6 m"),
+        (SceneConfig, {"seat_depth": 0.0}, "SceneConfig.seat_depth must be >= 0.2 and <= 0.8 m"),
+        (SceneConfig, {"seat_depth": -1}, "SceneConfig.seat_depth must be"),
+        (SceneConfig, {"seat_front_behind_knee": NAN}, "seat_front_behind_knee must be >= -0.1"),
+        (SceneConfig, {"shank_tilt_deg": INF}, "SceneConfig.shank_tilt_deg must be >= -20"),
+        (SceneConfig, {"seated_shoulder_flexion_deg": NAN}, "seated_shoulder_flexion_deg must be"),
+        (SceneConfig, {"seated_elbow_flexion_deg": INF}, "seated_elbow_flexion_deg must be >= 0"),
+        (SceneConfig, {"timestep": 1e-9}, "SceneConfig.timestep must be >= 0.0001 and <= 0.01 s"),
+        (SceneConfig, {"gains": [["leg", 1, 2]]}, "SceneConfig.gains must name each of the groups"),
+        (SceneConfig, {"gains": [[1, 2]]}, "SceneConfig.gains must be a list of [group, kp, kv]"),
+        (SceneConfig, {"gains": 3}, "SceneConfig.gains"),
+    ],
+)
+def test_every_value_is_finite_and_in_its_documented_range(
+    cls: type, data: dict[str, object], message: str
+) -> None:
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        from_dict(cls, data)
+
+
+def test_gains_are_checked_per_group() -> None:
+    gains = [list(g) for g in SceneConfig().gains]
+    gains[0][1] = NAN
+    with pytest.raises(ConfigError, match=r"SceneConfig\.gains kp of 'leg' must be > 0"):
+        from_dict(SceneConfig, {"gains": gains})
+    gains[0][1], gains[1][2] = 3000.0, INF
+    with pytest.raises(ConfigError, match=r"gains kv of 'torso' must be >= 0 and <= 10000"):
+        from_dict(SceneConfig, {"gains": gains})
+
+
+def test_retarget_config_is_checked_too() -> None:
+    from talos_sts.retarget import RetargetConfig
+
+    for field, value in [("time_scale", NAN), ("dt", 0.0), ("blend_s", INF), ("dt", 1e-9)]:
+        with pytest.raises(ConfigError, match=f"RetargetConfig.{field} must be"):
+            RetargetConfig(**{field: value})  # type: ignore[arg-type]
+
+
+def test_the_range_ends_are_valid_values() -> None:
+    from talos_sts.config import RANGES, Range
+
+    for cls in (SceneConfig, StandUpConfig, CostWeights):
+        for field, rule in RANGES[cls.__name__].items():
+            if not isinstance(rule, Range):
+                continue
+            for end, is_open in ((rule.lo, rule.lo_open), (rule.hi, rule.hi_open)):
+                if is_open:
+                    continue
+                kwargs: dict[str, object] = {field: int(end) if rule.integer else end}
+                if cls is StandUpConfig and field in ("lower", "x0") and end > 0:
+                    kwargs = {"lower": end - 1, "x0": end - 1, "upper": end, field: end - 1}
+                if cls is StandUpConfig and field == "upper":
+                    kwargs = {"upper": end}
+                cls(**kwargs)
+
+
+def test_a_long_rollout_is_refused_before_anything_is_allocated() -> None:
+    from talos_sts.config import MAX_ROLLOUT_STEPS, check_rollout_steps
+
+    assert check_rollout_steps(3.0, 1.0, 0.002) == 2000
+    with pytest.raises(ConfigError, match=f"at most MAX_ROLLOUT_STEPS={MAX_ROLLOUT_STEPS}"):
+        check_rollout_steps(10.0, 10.0, 1e-5)
+    for bad in (NAN, INF):
+        with pytest.raises(ConfigError, match="finite times"):
+            check_rollout_steps(bad, 1.0, 0.002)
+
+
+@pytest.mark.parametrize(
+    ("text", "suffix", "message"),
+    [
+        ("[1, 2]", ".json", "must hold a table of sections"),
+        ('"scene"', ".json", "must hold a table of sections"),
+        ('{"scene": 3}', ".json", "section 'scene' of"),
+        ('{"problem": [1]}', ".json", "section 'problem' of"),
+        ("scene = 3", ".toml", "section 'scene' of"),
+        ("problem = [1, 2]", ".toml", "section 'problem' of"),
+        ('{"scene": {"friction": NaN}}', ".json", None),
+        ("[[[[" * 2000, ".json", "not valid JSON"),
+    ],
+)
+def test_a_config_file_that_is_not_a_table_of_tables_names_the_section(
+    tmp_path: Path, text: str, suffix: str, message: str | None
+) -> None:
+    path = tmp_path / f"c{suffix}"
+    path.write_text(text)
+    if message is None:  # it loads, and the value is refused by the dataclass
+        with pytest.raises(ConfigError, match=re.escape("SceneConfig.friction must be")):
+            from_dict(SceneConfig, load_sections(path)["scene"])
+        return
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        load_sections(path)
+
+
+def test_overrides_that_conflict_with_each_other_are_errors() -> None:
+    with pytest.raises(ConfigError, match="give one or the other"):
+        parse_overrides(["problem.k=3", "problem.k.head=2"], ("problem",))
+    with pytest.raises(ConfigError, match="give one or the other"):
+        parse_overrides(["problem.k.head=2", "problem.k=3"], ("problem",))
+
+
+def test_a_table_override_replaces_a_value_from_the_file() -> None:
+    got = merge({"problem": {"k": 3}}, {"problem": {"k": {"head": 2}}})
+    assert got == {"problem": {"k": {"head": 2}}}
+    got = merge({"scene": 3}, {"scene": {"seat_height": 0.3}})
+    assert from_dict(SceneConfig, got["scene"]) == SceneConfig(seat_height=0.3)
+
+
+def test_solver_options_bound_sizes() -> None:
+    from talos_sts.optimize import CMAESOptions, GAOptions, SLSQPOptions
+
+    with pytest.raises(
+        ConfigError, match=re.escape("GAOptions.pop_size must be an integer >= 2 and <= 1000")
+    ):
+        GAOptions(pop_size=10**9)
+    with pytest.raises(
+        ConfigError, match=re.escape("CMAESOptions.popsize must be an integer >= 2 and <=")
+    ):
+        CMAESOptions(popsize=10**9)
+    with pytest.raises(
+        ConfigError, match=re.escape("SLSQPOptions.maxiter must be an integer >= 1 and <=")
+    ):
+        SLSQPOptions(maxiter=10**9)
+    with pytest.raises(ConfigError, match=re.escape("GAOptions.crossover_eta must be a number")):
+        GAOptions(crossover_eta=NAN)
+
+
+def test_a_nan_m_built_directly_names_the_rbf_count() -> None:
+    with pytest.raises(
+        ConfigError, match=re.escape("StandUpConfig.m: the RBF count m must be >= 1 and <=")
+    ):
+        StandUpConfig(m=NAN)  # type: ignore[arg-type]
+
+
+def test_a_binary_config_file_is_a_config_error(tmp_path: Path) -> None:
+    path = tmp_path / "c.toml"
+    path.write_bytes(b"\xff\xfe\x00scene")
+    with pytest.raises(ConfigError, match="not UTF-8 text"):
+        load_sections(path)

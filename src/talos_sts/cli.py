@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 import sys
 import time
 from collections.abc import Sequence
@@ -24,7 +25,13 @@ from pathlib import Path
 from typing import Any
 
 from talos_sts import __version__
-from talos_sts.config import from_dict, load_sections, merge, parse_overrides
+from talos_sts.config import (
+    check_rollout_steps,
+    from_dict,
+    load_sections,
+    merge,
+    parse_overrides,
+)
 from talos_sts.errors import ConfigError, SolverError, TalosStsError
 from talos_sts.scene import SceneConfig, TalosScene, build_scene
 from talos_sts.standup import StandUpConfig, StandUpProblem
@@ -87,7 +94,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="joint-target CSV (time, then TALOS joint names [rad]), 'builtin' or 'demo'",
     )
     p.add_argument("--force-csv", type=Path, help="pull CSV: time, force_left, force_right [N]")
-    p.add_argument("--settle", type=float, default=1.0, help="seconds simulated after the motion")
+    p.add_argument(
+        "--settle", type=float, default=1.0, help="seconds simulated after the motion, 0 to 10"
+    )
     p.add_argument("--out", type=Path, required=True, help="output folder")
     _common(p)
 
@@ -124,7 +133,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="'demo' (bundled demonstration), 'builtin', a motion file or a talos_targets.csv",
     )
     p.add_argument("--solver", required=True, help="slsqp, ga or cmaes")
-    p.add_argument("--rbf", type=int, default=6, metavar="M", help="number of RBF kernels")
+    p.add_argument(
+        "--rbf",
+        type=int,
+        default=None,
+        metavar="M",
+        help="number of RBF kernels, 1 to 100 (default 6; or problem.m, not both)",
+    )
     p.add_argument("--seed", type=int, default=0, help="random seed (GA, CMA-ES)")
     p.add_argument("--max-evals", type=int, default=None, help="evaluation budget")
     p.add_argument(
@@ -255,13 +270,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from talos_sts.verdict import judge
 
     scene_cfg, _, _ = _configs(args)
+    if not (math.isfinite(args.settle) and 0.0 <= args.settle <= 10.0):
+        raise ConfigError(f"--settle must be >= 0 and <= 10 s; got {args.settle}")
     scene = build_scene(scene_cfg)
     traj = load_motion_trajectory(args.trajectory, scene)
     force = read_force_csv(args.force_csv) if args.force_csv else ForceProfile.zero()
-    if args.settle < 0:
-        raise ConfigError(f"--settle must be >= 0 s; got {args.settle}")
     dt = scene.model.opt.timestep
-    n = round((traj.duration + args.settle) / dt)
+    n = check_rollout_steps(traj.duration, args.settle, dt)
     times = np.arange(1, n + 1) * dt
     sim = Simulator(scene)
     result = sim.rollout(traj.targets_at(scene, times), force.at(times))
@@ -310,6 +325,7 @@ def cmd_retarget(args: argparse.Namespace) -> int:
 
 
 def cmd_optimize(args: argparse.Namespace) -> int:
+    from talos_sts.optimize import get_solver
     from talos_sts.robustness import summary_line as robustness_line
     from talos_sts.runs import optimize_standup, write_run
     from talos_sts.torques import summary_line
@@ -325,12 +341,28 @@ def cmd_optimize(args: argparse.Namespace) -> int:
             "--out or drop --resume (and delete it)"
         )
     scene_cfg, problem_data, solver_options = _configs(args, solver_section=True)
-    problem_data.setdefault("m", args.rbf)
-    if args.peak_force is not None:
-        problem_data["peak_force_limit"] = args.peak_force
-    if args.require_stand:
-        problem_data["require_stand"] = True
+    # A value given both as an option and as a problem field must agree (no silent precedence).
+    for option, field, value in (
+        ("--rbf", "m", args.rbf),
+        ("--peak-force", "peak_force_limit", args.peak_force),
+        ("--require-stand", "require_stand", True if args.require_stand else None),
+    ):
+        if value is None:
+            continue
+        if field in problem_data and problem_data[field] != value:
+            raise ConfigError(
+                f"{option} {value} and problem.{field} = {problem_data[field]!r} (from --config "
+                f"or --set) disagree; give one of them"
+            )
+        problem_data[field] = value
+    problem_data.setdefault("m", 6)
     cfg = from_dict(StandUpConfig, problem_data)
+    # Everything else a run needs is checked before the scene is built.
+    if args.seed < 0:
+        raise ConfigError(f"--seed must be an integer >= 0; got {args.seed}")
+    if args.max_evals is not None and args.max_evals < 1:
+        raise ConfigError(f"--max-evals must be an integer >= 1; got {args.max_evals}")
+    get_solver(args.solver).Options.from_mapping(solver_options)
     initial = read_force_csv(args.initial_force) if args.initial_force else None
     scene = build_scene(scene_cfg)
     traj = load_motion_trajectory(args.motion, scene)

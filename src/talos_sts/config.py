@@ -270,8 +270,8 @@ def from_dict(cls: type[T], data: Mapping[str, Any]) -> T:
         if dataclasses.is_dataclass(hint):
             if not isinstance(value, Mapping):
                 raise ConfigError(
-                    f"{where} must be a table of {hint.__name__} fields (e.g. [problem.k]); "
-                    f"got {value!r}"
+                    f"{where} must be a table of {getattr(hint, '__name__', hint)} fields "
+                    f"(e.g. [problem.k]); got {value!r}"
                 )
             kwargs[name] = from_dict(hint, value)  # type: ignore[arg-type]
         elif isinstance(value, list):
@@ -317,9 +317,11 @@ def load_sections(path: Path) -> dict[str, Any]:
     """Read a TOML (``.toml``) or JSON (``.json``) config file into a dict of sections."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError(f"cannot read config {path}: {exc.strerror}") from exc
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"config {path} is not UTF-8 text: {exc}") from exc
     try:
         data = json.loads(text) if path.suffix == ".json" else tomllib.loads(text)
     except (ValueError, RecursionError, tomllib.TOMLDecodeError) as exc:

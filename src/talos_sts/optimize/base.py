@@ -515,11 +515,26 @@ class SolverOptions:
         return cls(**dict(values))
 
 
-def _check_int(name: str, value: Any, minimum: int, *, allow_none: bool = False) -> None:
+#: Upper bound of the solvers' size options (population sizes), so nothing huge is allocated.
+MAX_POPULATION = 1000
+#: Upper bound of the solvers' iteration/generation counts.
+MAX_ITERATIONS = 100_000
+
+
+def _check_int(
+    name: str,
+    value: Any,
+    minimum: int,
+    *,
+    allow_none: bool = False,
+    maximum: int | None = None,
+) -> None:
     if value is None and allow_none:
         return
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise ConfigError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    bad = isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum
+    if bad or (maximum is not None and value > maximum):
+        upto = f" and <= {maximum}" if maximum is not None else ""
+        raise ConfigError(f"{name} must be an integer >= {minimum}{upto}, got {value!r}")
 
 
 def _check_float(

@@ -31,6 +31,8 @@ import numpy as np
 import numpy.typing as npt
 
 from talos_sts.optimize.base import (
+    MAX_ITERATIONS,
+    MAX_POPULATION,
     Recorder,
     Solver,
     SolverOptions,
@@ -57,8 +59,8 @@ class CMAESOptions(SolverOptions):
 
     Attributes:
         sigma0: initial step size as a fraction of each variable's range, in (0, 1].
-        popsize: points per generation λ (>= 2); ``None``: cma's ``4 + floor(3 ln dim)``.
-        max_gen: maximum generations (cma ``maxiter``); ``None``: cma's default
+        popsize: points per generation λ, 2 to 1000; ``None``: cma's ``4 + floor(3 ln dim)``.
+        max_gen: maximum generations (cma ``maxiter``), 1 to 100000; ``None``: cma's default
             ``100 + 150 (dim + 3)² / sqrt(popsize)``.
         ftol: cma ``tolfun``: stop when the recent costs span less than this (absolute), > 0.
         xtol: cma ``tolx``: stop when the step size falls below this, in unit-box units, > 0.
@@ -76,8 +78,8 @@ class CMAESOptions(SolverOptions):
 
     def __post_init__(self) -> None:
         _check_float("CMAESOptions.sigma0", self.sigma0, low=0.0, high=1.0)
-        _check_int("CMAESOptions.popsize", self.popsize, 2, allow_none=True)
-        _check_int("CMAESOptions.max_gen", self.max_gen, 1, allow_none=True)
+        _check_int("CMAESOptions.popsize", self.popsize, 2, allow_none=True, maximum=MAX_POPULATION)
+        _check_int("CMAESOptions.max_gen", self.max_gen, 1, allow_none=True, maximum=MAX_ITERATIONS)
         _check_float("CMAESOptions.ftol", self.ftol, low=0.0)
         _check_float("CMAESOptions.xtol", self.xtol, low=0.0)
 

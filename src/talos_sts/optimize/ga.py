@@ -39,6 +39,8 @@ from pymoo.problems.static import StaticProblem
 
 from talos_sts.errors import ConfigError
 from talos_sts.optimize.base import (
+    MAX_ITERATIONS,
+    MAX_POPULATION,
     Recorder,
     Solver,
     SolverOptions,
@@ -61,16 +63,17 @@ class GAOptions(SolverOptions):
     """Options of :class:`GASolver`.
 
     Attributes:
-        pop_size: population size μ (>= 2); also the size of the first batch.
-        n_offsprings: offspring per generation λ (one batch); ``None``: ``pop_size``.
-        max_gen: maximum number of generations after the initial population (>= 1).
+        pop_size: population size μ, 2 to 1000; also the size of the first batch.
+        n_offsprings: offspring per generation λ (one batch), 1 to 1000; ``None``: ``pop_size``.
+        max_gen: maximum number of generations after the initial population, 1 to 100000.
         crossover_prob: probability that a pair of parents is recombined by SBX, [0, 1].
         crossover_eta: SBX distribution index (> 0; larger: children closer to parents).
         mutation_eta: polynomial-mutation distribution index (> 0).
         mutation_prob: per-variable mutation probability, [0, 1]; ``None``: ``min(0.5, 1/dim)``.
         include_x0: put the problem's ``x0`` into the initial population.
         eliminate_duplicates: reject offspring identical to existing members (pymoo).
-        stall_generations: generations without improvement before stopping; ``None``: never.
+        stall_generations: generations without improvement before stopping, 1 to 100000;
+            ``None``: never.
         ftol: relative improvement below which a generation counts as stalled (>= 0).
 
     A resumed run may change ``max_gen``, ``stall_generations`` and ``ftol``.
@@ -91,9 +94,11 @@ class GAOptions(SolverOptions):
     RESUMABLE_CHANGES: ClassVar[tuple[str, ...]] = ("max_gen", "stall_generations", "ftol")
 
     def __post_init__(self) -> None:
-        _check_int("GAOptions.pop_size", self.pop_size, 2)
-        _check_int("GAOptions.n_offsprings", self.n_offsprings, 1, allow_none=True)
-        _check_int("GAOptions.max_gen", self.max_gen, 1)
+        _check_int("GAOptions.pop_size", self.pop_size, 2, maximum=MAX_POPULATION)
+        _check_int(
+            "GAOptions.n_offsprings", self.n_offsprings, 1, allow_none=True, maximum=MAX_POPULATION
+        )
+        _check_int("GAOptions.max_gen", self.max_gen, 1, maximum=MAX_ITERATIONS)
         _check_float(
             "GAOptions.crossover_prob", self.crossover_prob, low=0.0, high=1.0, low_open=False
         )
@@ -107,7 +112,13 @@ class GAOptions(SolverOptions):
             low_open=False,
             allow_none=True,
         )
-        _check_int("GAOptions.stall_generations", self.stall_generations, 1, allow_none=True)
+        _check_int(
+            "GAOptions.stall_generations",
+            self.stall_generations,
+            1,
+            allow_none=True,
+            maximum=MAX_ITERATIONS,
+        )
         _check_float("GAOptions.ftol", self.ftol, low=0.0, low_open=False)
         for name in ("include_x0", "eliminate_duplicates"):
             if not isinstance(getattr(self, name), bool):

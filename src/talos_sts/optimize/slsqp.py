@@ -53,6 +53,7 @@ from scipy.optimize import minimize as scipy_minimize
 
 from talos_sts.errors import ConfigError
 from talos_sts.optimize.base import (
+    MAX_ITERATIONS,
     Recorder,
     Solver,
     SolverOptions,
@@ -84,7 +85,7 @@ class SLSQPOptions(SolverOptions):
         fd_scheme: ``"forward"`` (``dim`` extra points) or ``"central"`` (``2 dim``).
         ftol: SLSQP's precision goal on the cost (SciPy ``ftol``), > 0: relative to
             ``|f(x0)|`` when ``scaled``, absolute otherwise.
-        maxiter: maximum SLSQP iterations, >= 1.
+        maxiter: maximum SLSQP iterations, 1 to 100000.
         eager_gradient: evaluate each new point with its finite-difference neighbours as one
             batch (``True``: for many cores), or the point alone and the neighbours only when
             the gradient is needed (``False``).
@@ -107,7 +108,7 @@ class SLSQPOptions(SolverOptions):
                 f"got {self.fd_scheme!r}"
             )
         _check_float("SLSQPOptions.ftol", self.ftol, low=0.0)
-        _check_int("SLSQPOptions.maxiter", self.maxiter, 1)
+        _check_int("SLSQPOptions.maxiter", self.maxiter, 1, maximum=MAX_ITERATIONS)
         for name in ("eager_gradient", "scaled"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(
