@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -167,7 +168,7 @@ def test_retarget_config_is_checked_too() -> None:
 
     for field, value in [("time_scale", NAN), ("dt", 0.0), ("blend_s", INF), ("dt", 1e-9)]:
         with pytest.raises(ConfigError, match=f"RetargetConfig.{field} must be"):
-            RetargetConfig(**{field: value})  # type: ignore[arg-type]
+            RetargetConfig(**{field: value})
 
 
 def test_the_range_ends_are_valid_values() -> None:
@@ -180,12 +181,12 @@ def test_the_range_ends_are_valid_values() -> None:
             for end, is_open in ((rule.lo, rule.lo_open), (rule.hi, rule.hi_open)):
                 if is_open:
                     continue
-                kwargs: dict[str, object] = {field: int(end) if rule.integer else end}
+                kwargs: dict[str, Any] = {field: int(end) if rule.integer else end}
                 if cls is StandUpConfig and field in ("lower", "x0") and end > 0:
                     kwargs = {"lower": end - 1, "x0": end - 1, "upper": end, field: end - 1}
                 if cls is StandUpConfig and field == "upper":
                     kwargs = {"upper": end}
-                cls(**kwargs)
+                from_dict(cls, kwargs)
 
 
 def test_a_long_rollout_is_refused_before_anything_is_allocated() -> None:

@@ -1,0 +1,81 @@
+"""Checkpoints of the real stand-up problem: the fingerprint covers the scene, the problem
+config (K, m, ...) and the motion, so a changed setup is not resumable."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from talos_sts.costs import CostWeights
+from talos_sts.errors import ConfigError, SolverError
+from talos_sts.optimize import GAOptions, minimize
+from talos_sts.scene import SceneConfig, TalosScene, build_scene
+from talos_sts.standup import StandUpConfig, StandUpProblem
+from talos_sts.trajectory import JointTrajectory, builtin_standup
+
+CFG = StandUpConfig(m=2, settle_s=0.0)
+OPTS = GAOptions(pop_size=3, max_gen=2, stall_generations=None)
+
+
+def _traj(scene: TalosScene) -> JointTrajectory:
+    return builtin_standup(scene, duration=0.4)
+
+
+def test_a_changed_scene_k_or_motion_is_refused_and_the_same_setup_resumes(
+    scene: TalosScene, tmp_path: Path
+) -> None:
+    path = tmp_path / "checkpoint.npz"
+    traj = _traj(scene)
+    first = minimize(StandUpProblem(scene, traj, CFG), "ga", seed=1, options=OPTS, checkpoint=path)
+    again = minimize(
+        StandUpProblem(scene, traj, CFG), "ga", seed=1, options=OPTS, checkpoint=path, resume=True
+    )
+    np.testing.assert_array_equal(first.x, again.x)
+    assert (first.fun, first.nfev, first.nit) == (again.fun, again.nfev, again.nit)
+
+    other_k = dataclasses.replace(CFG, k=CostWeights(head=2.0))
+    with pytest.raises(
+        SolverError, match=r"problem config\.k\.head: checkpoint 1\.0, this run 2\.0"
+    ):
+        minimize(
+            StandUpProblem(scene, traj, other_k),
+            "ga",
+            seed=1,
+            options=OPTS,
+            checkpoint=path,
+            resume=True,
+        )
+    slower = JointTrajectory(traj.time * 1.25, traj.joint_names, traj.values, source="slower")
+    with pytest.raises(SolverError, match=r"problem targets \(motion\) differs") as err:
+        minimize(
+            StandUpProblem(scene, slower, CFG),
+            "ga",
+            seed=1,
+            options=OPTS,
+            checkpoint=path,
+            resume=True,
+        )
+    assert "not resumable" in str(err.value)
+    other_scene = build_scene(SceneConfig(friction=0.8))
+    with pytest.raises(
+        SolverError, match=r"problem scene\.friction: checkpoint 1\.0, this run 0\.8"
+    ):
+        minimize(
+            StandUpProblem(other_scene, _traj(other_scene), CFG),
+            "ga",
+            seed=1,
+            options=OPTS,
+            checkpoint=path,
+            resume=True,
+        )
+
+
+def test_the_rollout_length_is_bounded_before_allocating(scene: TalosScene) -> None:
+    long = JointTrajectory(
+        np.array([0.0, 500.0]), scene.joint_names[:1], np.zeros((2, 1)), source="long"
+    )
+    with pytest.raises(ConfigError, match="MAX_ROLLOUT_STEPS"):
+        StandUpProblem(scene, long, CFG)
