@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 import sys
 import time
 from collections.abc import Sequence
@@ -24,13 +25,22 @@ from pathlib import Path
 from typing import Any
 
 from talos_sts import __version__
-from talos_sts.config import from_dict, load_sections, merge, parse_overrides
-from talos_sts.errors import ConfigError, TalosStsError
+from talos_sts.config import (
+    check_rollout_steps,
+    from_dict,
+    load_sections,
+    merge,
+    parse_overrides,
+)
+from talos_sts.errors import ConfigError, SolverError, TalosStsError
 from talos_sts.scene import SceneConfig, TalosScene, build_scene
 from talos_sts.standup import StandUpConfig, StandUpProblem
 from talos_sts.trajectory import JointTrajectory
 
 SECTIONS = ("scene", "problem", "solver")
+#: The GA/CMA-ES checkpoint in OUT (data only); LEGACY_CHECKPOINT_FILE, a pickle, is never read.
+CHECKPOINT_FILE = "checkpoint.npz"
+LEGACY_CHECKPOINT_FILE = "checkpoint.pkl"
 SOLVER_NAMES = ("slsqp", "ga", "cmaes")
 
 EPILOG = """examples:
@@ -84,7 +94,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="joint-target CSV (time, then TALOS joint names [rad]), 'builtin' or 'demo'",
     )
     p.add_argument("--force-csv", type=Path, help="pull CSV: time, force_left, force_right [N]")
-    p.add_argument("--settle", type=float, default=1.0, help="seconds simulated after the motion")
+    p.add_argument(
+        "--settle", type=float, default=1.0, help="seconds simulated after the motion, 0 to 10"
+    )
     p.add_argument("--out", type=Path, required=True, help="output folder")
     _common(p)
 
@@ -121,7 +133,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="'demo' (bundled demonstration), 'builtin', a motion file or a talos_targets.csv",
     )
     p.add_argument("--solver", required=True, help="slsqp, ga or cmaes")
-    p.add_argument("--rbf", type=int, default=6, metavar="M", help="number of RBF kernels")
+    p.add_argument(
+        "--rbf",
+        type=int,
+        default=None,
+        metavar="M",
+        help="number of RBF kernels, 1 to 100 (default 6; or problem.m, not both)",
+    )
     p.add_argument("--seed", type=int, default=0, help="random seed (GA, CMA-ES)")
     p.add_argument("--max-evals", type=int, default=None, help="evaluation budget")
     p.add_argument(
@@ -133,7 +151,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--peak-force", type=float, default=None, help="limit per hand [N]")
     p.add_argument("--require-stand", action="store_true", help="stand-up margin as a constraint")
-    p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pkl")
+    p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.npz")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     _common(p)
 
@@ -253,13 +271,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from talos_sts.verdict import judge
 
     scene_cfg, _, _ = _configs(args)
+    if not (math.isfinite(args.settle) and 0.0 <= args.settle <= 10.0):
+        raise ConfigError(f"--settle must be >= 0 and <= 10 s; got {args.settle}")
     scene = build_scene(scene_cfg)
     traj = load_motion_trajectory(args.trajectory, scene)
     force = read_force_csv(args.force_csv) if args.force_csv else ForceProfile.zero()
-    if args.settle < 0:
-        raise ConfigError(f"--settle must be >= 0 s; got {args.settle}")
     dt = scene.model.opt.timestep
-    n = round((traj.duration + args.settle) / dt)
+    n = check_rollout_steps(traj.duration, args.settle, dt)
     times = np.arange(1, n + 1) * dt
     sim = Simulator(scene)
     result = sim.rollout(traj.targets_at(scene, times), force.at(times))
@@ -308,6 +326,7 @@ def cmd_retarget(args: argparse.Namespace) -> int:
 
 
 def cmd_optimize(args: argparse.Namespace) -> int:
+    from talos_sts.optimize import get_solver
     from talos_sts.robustness import summary_line as robustness_line
     from talos_sts.runs import optimize_standup, write_run
     from talos_sts.torques import summary_line
@@ -315,13 +334,36 @@ def cmd_optimize(args: argparse.Namespace) -> int:
 
     if args.solver not in SOLVER_NAMES:
         raise ConfigError(f"unknown solver {args.solver!r}; choose {', '.join(SOLVER_NAMES)}")
+    legacy = args.out / LEGACY_CHECKPOINT_FILE
+    if args.resume and legacy.exists() and not (args.out / CHECKPOINT_FILE).exists():
+        raise SolverError(
+            f"--resume: {legacy} is a checkpoint of an older talos-sts, a pickle, which can run "
+            "code when loaded, so it is never read; this run is not resumable from it: use a new "
+            "--out or drop --resume (and delete it)"
+        )
     scene_cfg, problem_data, solver_options = _configs(args, solver_section=True)
-    problem_data.setdefault("m", args.rbf)
-    if args.peak_force is not None:
-        problem_data["peak_force_limit"] = args.peak_force
-    if args.require_stand:
-        problem_data["require_stand"] = True
+    # A value given both as an option and as a problem field must agree (no silent precedence).
+    for option, field, value in (
+        ("--rbf", "m", args.rbf),
+        ("--peak-force", "peak_force_limit", args.peak_force),
+        ("--require-stand", "require_stand", True if args.require_stand else None),
+    ):
+        if value is None:
+            continue
+        if field in problem_data and problem_data[field] != value:
+            raise ConfigError(
+                f"{option} {value} and problem.{field} = {problem_data[field]!r} (from --config "
+                f"or --set) disagree; give one of them"
+            )
+        problem_data[field] = value
+    problem_data.setdefault("m", 6)
     cfg = from_dict(StandUpConfig, problem_data)
+    # Everything else a run needs is checked before the scene is built.
+    if args.seed < 0:
+        raise ConfigError(f"--seed must be an integer >= 0; got {args.seed}")
+    if args.max_evals is not None and args.max_evals < 1:
+        raise ConfigError(f"--max-evals must be an integer >= 1; got {args.max_evals}")
+    get_solver(args.solver).Options.from_mapping(solver_options)
     initial = read_force_csv(args.initial_force) if args.initial_force else None
     scene = build_scene(scene_cfg)
     traj = load_motion_trajectory(args.motion, scene)
@@ -335,8 +377,8 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         )
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
-    if args.resume and not (out / "checkpoint.pkl").is_file():
-        print(f"--resume: no {out / 'checkpoint.pkl'} yet; starting afresh", file=sys.stderr)
+    if args.resume and not (out / CHECKPOINT_FILE).is_file():
+        print(f"--resume: no {out / CHECKPOINT_FILE} yet; starting afresh", file=sys.stderr)
     print(
         f"optimising the pull with {args.solver}, m = {cfg.m}, seed {args.seed} "
         f"({traj.source}, {traj.duration:.2f} s)",
@@ -350,7 +392,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         seed=args.seed,
         max_evals=args.max_evals,
         options=solver_options,
-        checkpoint=out / "checkpoint.pkl" if args.solver != "slsqp" else None,
+        checkpoint=out / CHECKPOINT_FILE if args.solver != "slsqp" else None,
         resume=args.resume,
         callback=_progress(),
         problem=problem,

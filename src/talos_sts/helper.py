@@ -72,7 +72,11 @@ class HelperConfig:
             )
         for name in ("shoulder_start_m", "shoulder_end_m"):
             v = getattr(self, name)
-            if len(v) != 2 or not all(math.isfinite(float(a)) for a in v):
+            numbers = all(
+                isinstance(a, (int, float)) and not isinstance(a, bool) and math.isfinite(a)
+                for a in v
+            )
+            if not isinstance(v, tuple) or len(v) != 2 or not numbers:
                 raise ConfigError(f"scene.helper.{name} must be two finite numbers (x, z) [m]")
             x, z = v
             if x < MIN_SHOULDER_X_M:
