@@ -73,7 +73,7 @@ def test_the_helpers_shoulders_move_forward_and_up_as_the_rise_progresses():
 
 
 def test_the_impulse_split_of_a_known_pull_adds_up():
-    time = np.arange(1, 1001) * 0.002  # 2 s
+    time = (np.arange(1, 1001) * 0.002).astype(np.float64)  # 2 s
     force = np.column_stack([np.full(1000, 100.0), np.full(1000, 50.0)])
     theta = np.where(time < 1.0, math.radians(30.0), 0.0)
     dirs = np.repeat(direction_of(theta)[:, None, :], 2, axis=1)
@@ -83,7 +83,8 @@ def test_the_impulse_split_of_a_known_pull_adds_up():
     assert s.forward_Ns[0] == pytest.approx(100 * (math.cos(math.radians(30)) + 1.0), rel=3e-3)
     assert s.down_Ns == (0.0, 0.0)
     assert s.over_capacity and "OVER THE HELPER'S CAPACITY" in s.summary_line()
-    assert s.to_dict()["net_vertical_impulse_Ns"]["left"] == pytest.approx(50.0, rel=3e-3)
+    net = s.to_dict()["net_vertical_impulse_Ns"]
+    assert isinstance(net, dict) and net["left"] == pytest.approx(50.0, rel=3e-3)
 
 
 def test_talos_seated_arms_are_aimed_at_the_helper_along_the_line_of_pull(scene):

@@ -16,7 +16,7 @@ from talos_sts.scene import (
 from talos_sts.sim import Simulator
 
 
-def _urdf(variant: str) -> ET.Element:
+def _urdf(variant):
     return ET.parse(talos_data_dir() / "talos_data" / "robots" / f"{variant}.urdf").getroot()
 
 
