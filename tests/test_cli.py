@@ -79,11 +79,8 @@ def test_optimize_writes_its_files_and_takes_solver_options(tmp_path: Path) -> N
     assert len(data["joint_torques"]) == 32 and "torque" in data["torque_note"]
     assert data["robustness"]["replays"] == 10 and len(data["robustness"]["checks"]) == 10
     header = (out / "force_profile.csv").read_text().split("\n", 1)[0].split(",")
-    assert header == ["time", "phase", "force_left", "force_right", "force_left_forward"] + [
-        "force_left_up",
-        "force_right_forward",
-        "force_right_up",
-    ]
+    components = ["force_left_forward", "force_left_up", "force_right_forward", "force_right_up"]
+    assert header == ["time", "phase", "force_left", "force_right", *components]
     force = np.loadtxt(out / "force_profile.csv", delimiter=",", skiprows=1)
     assert force.shape[1] == 8 and np.all(force[:, 2:] >= 0)
     helper = data["helper"]
