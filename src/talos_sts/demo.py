@@ -11,7 +11,9 @@ tables and the HTML report. Files in ``out_dir`` (names are an interface):
                             versions, the quick flag and the file list
 ``table.csv``               one row per run (J, its terms, peak pull, impulse, nfev, time, ...)
 ``fig3_convergence.png``    best J against evaluations and wall time, one line per run
-``fig4_force_profiles.png`` the optimised pull per hand [N] over time, one line per run
+``fig4_force_profiles.png`` the optimised pull per hand [N] over time, one line per run, and
+                            the helper's capacity
+``pull_components.png``     the best run's pull per hand in the world frame: forward, up [N]
 ``angles.png``              demonstration / target / tracked sagittal angles [deg]
 ``fig5_seated.png``         render: TALOS seated on the chair
 ``fig5_standing.png``       render: the last state of the best assisted stand-up
@@ -61,6 +63,7 @@ from talos_sts.optimize import Progress
 from talos_sts.runs import (
     RunOutcome,
     atomic_write_text,
+    helper_dict,
     optimize_standup,
     robustness_dict,
     versions,
@@ -90,6 +93,7 @@ FILES: dict[str, str] = {
     "table": "table.csv",
     "fig3": "fig3_convergence.png",
     "fig4": "fig4_force_profiles.png",
+    "pull_components": "pull_components.png",
     "angles": "angles.png",
     "fig5_seated": "fig5_seated.png",
     "fig5_standing": "fig5_standing.png",
@@ -406,6 +410,7 @@ def _run_summary(spec: DemoRun, outcome: RunOutcome) -> dict[str, Any]:
         "saturated_joints": saturated_dicts(usage),
         "torque_note": summary_line(usage),
         "robustness": robustness_dict(outcome.robustness),
+        "helper": helper_dict(outcome),
         "paper_wall_time_s": paper,
         "dir": f"runs/{spec.name}",
     }
@@ -453,6 +458,19 @@ def _with_start(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """A rollout's states with the seated start (t = 0) in front of them."""
     return np.vstack([scene.seated_qpos[None], qpos]), np.concatenate([[0.0], t])
+
+
+#: Arrows of the pull in the renders: this many metres per newton (1 m for 250 N).
+ARROW_M_PER_N = 1.0 / 250.0
+
+
+def pull_arrows(scene: TalosScene, outcome: RunOutcome) -> NDArray[np.float64]:
+    """The pull at each hand as arrows (T + 1, 2, 2, 3) = (start at the hand, vector [m]) for
+    the states of :func:`_with_start` (no arrow at the seated start)."""
+    sd = outcome.rollout.sensordata[0]
+    hands = np.stack([scene.sensor(sd, f"hand_{s}_pos") for s in ("left", "right")], axis=1)
+    arrows = np.stack([hands, outcome.force_world * ARROW_M_PER_N], axis=2)  # (T, 2, 2, 3)
+    return np.concatenate([np.zeros((1, *arrows.shape[1:])), arrows])
 
 
 # -- atomic output folder ---------------------------------------------------------------------
@@ -581,7 +599,12 @@ def _build(
     say: ProgressFn,
     t_start: float,
 ) -> dict[str, Any]:
-    from talos_sts.plots import plot_angles, plot_convergence, plot_force_profiles
+    from talos_sts.plots import (
+        plot_angles,
+        plot_convergence,
+        plot_force_profiles,
+        plot_pull_components,
+    )
 
     scene_config, problem_config = configs
     say("building the TALOS scene")
@@ -662,8 +685,17 @@ def _build(
                 for r in run_rows
             },
             out / FILES["fig4"],
+            capacity_N=scene.config.helper.capacity_per_hand_N,
         )
         files["fig4"] = FILES["fig4"]
+        plot_pull_components(
+            best_out.problem.time,
+            best_out.force_world,
+            out / FILES["pull_components"],
+            capacity_N=scene.config.helper.capacity_per_hand_N,
+            title=f"({best['label']})",
+        )
+        files["pull_components"] = FILES["pull_components"]
         t = best_out.rollout.time
         series: dict[str, Mapping[str, Any]] = {}
         if human is not None:
@@ -798,6 +830,7 @@ def _renders(
                 times=assisted_t,
                 camera=cam,
                 shadows=b.shadows,
+                arrows=pull_arrows(scene, best),
             ),
         ),
         ("video_assisted", "video: assisted stand-up", lambda p: video(assisted_q, p)),

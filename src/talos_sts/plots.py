@@ -35,18 +35,52 @@ def plot_convergence(results: Mapping[str, OptimizeResult], path: Path) -> Path:
 
 
 def plot_force_profiles(
-    profiles: Mapping[str, tuple[NDArray[np.float64], NDArray[np.float64]]], path: Path
+    profiles: Mapping[str, tuple[NDArray[np.float64], NDArray[np.float64]]],
+    path: Path,
+    capacity_N: float | None = None,
 ) -> Path:
-    """Figure 4: pull per hand [N] over time [s]; ``profiles[label] = (time (T,), force (T,))``."""
+    """Figure 4: pull per hand [N] over time [s]; ``profiles[label] = (time (T,), force (T,))``;
+    ``capacity_N``: the helper's capacity per hand, drawn as a dashed line."""
     fig, ax = plt.subplots(figsize=(7, 3.8))
     for label, (t, f) in profiles.items():
         ax.plot(t, f, label=label)
+    if capacity_N is not None:
+        ax.axhline(capacity_N, color="k", ls="--", lw=1, label="helper's capacity per hand")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("pull per hand [N]")
     ax.grid(True, alpha=0.3)
     ax.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_pull_components(
+    time: NDArray[np.float64],
+    force_world: NDArray[np.float64],
+    path: Path,
+    capacity_N: float | None = None,
+    title: str = "",
+) -> Path:
+    """The helper's pull per hand in the world frame [N] over time [s]: forward (+x) and up (+z)
+    components and the magnitude; ``force_world`` (T, 2, 3) (left, right)."""
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), sharey=True)
+    for ax, k, side in zip(axes, (0, 1), ("left", "right"), strict=True):
+        f = force_world[:, k]
+        ax.plot(time, np.linalg.norm(f, axis=1), color="k", label="magnitude")
+        ax.plot(time, f[:, 0], label="forward (+x, toward the helper)")
+        ax.plot(time, f[:, 2], label="up (+z)")
+        if capacity_N is not None:
+            ax.axhline(capacity_N, color="k", ls="--", lw=1, label="capacity per hand")
+        ax.axhline(0.0, color="0.5", lw=0.8)
+        ax.set_title(f"{side} hand {title}".strip())
+        ax.set_xlabel("time [s]")
+        ax.grid(True, alpha=0.3)
+    axes[0].set_ylabel("pull [N], world frame")
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
 

@@ -339,8 +339,13 @@ class FrameRenderer:
             self._renderer.close()
             self._renderer = None
 
-    def render(self, qpos: NDArray[np.float64]) -> NDArray[np.uint8]:
+    def render(
+        self, qpos: NDArray[np.float64], arrows: NDArray[np.float64] | None = None
+    ) -> NDArray[np.uint8]:
         """The image of configuration ``qpos`` (nq,): ``(height, width, 3)`` uint8 RGB.
+
+        ``arrows`` (K, 2, 3): K arrows drawn over the scene, each a start point and a vector
+        [m], world frame (e.g. the helper's pull at each hand, scaled to metres).
 
         Raises:
             TrajectoryError: ``qpos`` is not (nq,) or not finite.
@@ -360,10 +365,30 @@ class FrameRenderer:
             self._cam.lookat[0] = q[0] + self._camera_spec.lookat[0]
         try:
             self._renderer.update_scene(self._data, camera=self._cam, scene_option=self._option)
+            if arrows is not None:
+                _add_arrows(self._renderer.scene, np.asarray(arrows, dtype=float))
             img = self._renderer.render()
         except Exception as exc:
             raise RenderError(_failure_message("MuJoCo rendering failed", exc)) from exc
         return np.asarray(img, dtype=np.uint8)
+
+
+ARROW_RGBA = np.array([0.95, 0.15, 0.1, 1.0], dtype=np.float32)
+
+
+def _add_arrows(scn: Any, arrows: NDArray[np.float64]) -> None:
+    """Append arrows (K, 2, 3) = (start, vector) [m] to a MuJoCo scene; shorter than 1 cm: none."""
+    for start, vec in arrows:
+        if not (np.all(np.isfinite(start)) and np.all(np.isfinite(vec))):
+            continue
+        if np.linalg.norm(vec) < 0.01 or scn.ngeom >= scn.maxgeom:
+            continue
+        g = scn.geoms[scn.ngeom]
+        mujoco.mjv_initGeom(
+            g, mujoco.mjtGeom.mjGEOM_ARROW, np.zeros(3), np.zeros(3), np.eye(3).ravel(), ARROW_RGBA
+        )
+        mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_ARROW, 0.015, start, start + vec)
+        scn.ngeom += 1
 
 
 # -- files ------------------------------------------------------------------------------------
@@ -458,8 +483,12 @@ def render_filmstrip(
     camera: Camera | str = DEFAULT_CAMERA,
     gap: int = 4,
     shadows: bool = True,
+    arrows: NDArray[np.float64] | None = None,
 ) -> Path:
     """Render ``n_frames`` evenly spaced states of ``qpos_seq`` (T, nq) side by side to a PNG.
+
+    ``arrows`` (T, K, 2, 3): per state, K arrows (start, vector [m], world frame) to draw, e.g.
+    the helper's pull at each hand.
 
     Each tile is ``width`` x ``height`` [px]; tiles are separated by ``gap`` [px] of white, so
     the strip is ``n_frames * width + (n_frames - 1) * gap`` px wide and ``height`` px high.
@@ -476,12 +505,14 @@ def render_filmstrip(
         t = np.asarray(times, dtype=float)
         if t.shape != (q.shape[0],):
             raise TrajectoryError(f"times has shape {t.shape}; expected ({q.shape[0]},)")
+    if arrows is not None and (np.ndim(arrows) != 4 or np.shape(arrows)[0] != q.shape[0]):
+        raise TrajectoryError(f"arrows must have shape ({q.shape[0]}, K, 2, 3)")
     n = min(int(n_frames), q.shape[0])
     idx = np.unique(np.round(np.linspace(0, q.shape[0] - 1, n)).astype(int))
     tiles: list[NDArray[np.uint8]] = []
     with FrameRenderer(model, width, height, camera, shadows) as fr:
         for i in idx:
-            tile = fr.render(q[i])
+            tile = fr.render(q[i], None if arrows is None else arrows[i])
             if t is not None:
                 tile = _label(tile, f"t = {t[i]:.2f} s")
             tiles.append(tile)

@@ -149,7 +149,16 @@ def _intro(h: _Html) -> None:
         "during the sit-stand task on the Talos humanoid bipedal robot</em> in MuJoCo, with the "
         "real TALOS model (URDF of <code>example-robot-data</code>). A sit-to-stand "
         "demonstration was retargeted onto TALOS's joints (ankle, knee, hip, torso, shoulder, "
-        "elbow), which follow it in position mode while a pull along the forearms helps it up. "
+        "elbow), which follow it in position mode while "
+        + (
+            "a helper standing in front holds both hands and pulls toward themselves (forward, "
+            "level or up, within their strength)"
+            if _pull_mode(s) == "helper"
+            else "a pull along the forearms (the paper's literal reading) helps it up"
+        )
+        + ". Robot: "
+        + h.val("runs.0.helper.robot")
+        + ". "
         "The pull is a normalised sum of Gaussian radial basis functions whose weights were "
         "optimised to minimise the paper's cost J (head position, foot pitch, torso velocity and "
         f"the squared weights) with {labels}. SLSQP (SciPy) stands for MATLAB's "
@@ -170,6 +179,53 @@ def _intro(h: _Html) -> None:
             "evaluation budget, so the results are far from converged. Run the demo without "
             "<code>--quick</code> for the full budgets.</p>"
         )
+
+
+def _pull_mode(s: Mapping[str, Any]) -> str:
+    runs = s.get("runs") or [{}]
+    return str(runs[0].get("helper", {}).get("pull_direction", "helper"))
+
+
+def _helper(h: _Html) -> None:
+    """What the helper does in each run: peak against capacity, when, and where the pull goes."""
+    runs = h.s.get("runs", [])
+    if not runs or "helper" not in runs[0]:
+        return
+    h.add("<h2>What the helper does</h2>")
+    h.add(
+        "<p>Per hand, world frame. A person in front can only pull toward themselves: the "
+        "forward impulse is toward the helper, the up and down impulses are the vertical "
+        "component's positive and negative parts; the smallest forward component of the "
+        "direction is taken where the pull exceeds 1&nbsp;N. The helper's capacity is "
+        + h.val("runs.0.helper.capacity_per_hand_N", unit="&nbsp;N")
+        + " per hand; every solver's weights are bounded by it.</p>"
+    )
+    head = (
+        '<tr><th class="text">run</th><th>peak [N]</th><th>at [s]</th>'
+        "<th>impulse [N&nbsp;s]</th><th>forward</th><th>up</th><th>down</th>"
+        '<th>min forward component</th><th class="text">within capacity</th></tr>'
+    )
+    rows = []
+    for i, r in enumerate(runs):
+        p = f"runs.{i}.helper"
+        over = bool(r.get("helper", {}).get("over_capacity"))
+        cells = [
+            h.val(f"runs.{i}.label", "td", cls="text"),
+            h.val(f"{p}.peak_N.left", "td"),
+            h.val(f"{p}.peak_time_s.left", "td"),
+            h.val(f"{p}.impulse_Ns.left", "td"),
+            h.val(f"{p}.impulse_split_Ns.left.forward", "td"),
+            h.val(f"{p}.impulse_split_Ns.left.up", "td"),
+            h.val(f"{p}.impulse_split_Ns.left.down", "td"),
+            h.val(f"{p}.min_forward_component", "td"),
+            '<td class="text '
+            + ("bad" if over else "good")
+            + '">'
+            + ("OVER CAPACITY" if over else "yes")
+            + "</td>",
+        ]
+        rows.append("<tr>" + "".join(cells) + "</tr>")
+    h.add("<table>" + head + "".join(rows) + "</table>")
 
 
 def _baseline(h: _Html) -> None:
@@ -294,8 +350,15 @@ def _figures(h: _Html) -> None:
     _figure(
         h,
         "fig4",
-        "The optimised pull per hand over time (the paper's Fig. 4).",
+        "The optimised pull per hand over time (the paper's Fig. 4), with the helper's "
+        "capacity per hand (dashed).",
         "force-profile figure",
+    )
+    _figure(
+        h,
+        "pull_components",
+        "The best run's pull in the world frame: forward (toward the helper) and up, per hand.",
+        "pull components figure",
     )
     _figure(
         h,
@@ -323,7 +386,13 @@ def _renders(h: _Html) -> None:
         "standing render",
     )
     h.add("</div>")
-    _figure(h, "filmstrip", "The assisted stand-up, evenly spaced in time.", "filmstrip")
+    _figure(
+        h,
+        "filmstrip",
+        "The assisted stand-up, evenly spaced in time; the red arrows are the helper's pull at "
+        "each hand (1 m of arrow for 250 N).",
+        "filmstrip",
+    )
     for what, title in (
         ("video_assisted", "With the optimised pull"),
         ("video_unassisted", "Without a pull"),
@@ -377,6 +446,7 @@ def build_html(out_dir: Path, summary: Mapping[str, Any]) -> str:
     _intro(h)
     _baseline(h)
     _table(h)
+    _helper(h)
     _figures(h)
     _renders(h)
     _provenance(h)

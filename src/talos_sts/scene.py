@@ -720,7 +720,7 @@ def _add_helper(spec: mujoco.MjSpec, helper: HelperConfig) -> None:
     s.name = "helper_pull"
     s.size = [0.03, 0.03, 0.03]
     s.rgba = [0.2, 0.5, 0.9, 1.0]
-    s.group = 2  # drawn: a marker of where the helper pulls toward
+    s.group = 5  # hidden: the report draws the pull as arrows at the hands
 
 
 def _add_actuators(spec: mujoco.MjSpec, config: SceneConfig, joint_names: tuple[str, ...]) -> None:
