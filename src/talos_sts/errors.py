@@ -33,3 +33,7 @@ class SolverError(TalosStsError, ValueError):
 
 class RenderError(TalosStsError):
     """Off-screen rendering is not available (no EGL/OSMesa) or failed."""
+
+
+class OutputError(TalosStsError):
+    """The output folder cannot be used (a file, under a file, not writable) or writing failed."""

@@ -6,16 +6,19 @@ steps per evaluation, the stand-up verdict, per-joint torque usage, perturbed re
 versions), ``force_profile.csv`` (``time, phase, force_left,
 force_right``: s, -, N, N), ``trajectory.csv`` (the joint targets used), ``sensors.npz`` (the best
 rollout's time series, with the servo torques) and ``convergence.png``.
+
+They are written as one set (:class:`talos_sts.io.ResultSet`): the folder holds the earlier
+run's files or this run's, never a mix, and files that are not the run's own are kept. A step
+after the solver that is interrupted (Ctrl-C) or fails (the perturbed replays) does not lose the
+solver's result: the files are written and ``result.json``'s ``"incomplete"`` lists what is
+missing and why (empty for a complete run).
 """
 
 from __future__ import annotations
 
 import importlib.metadata
-import json
 import logging
-import os
 import platform
-import tempfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -23,6 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from talos_sts import io
 from talos_sts.optimize import OptimizeResult, ProgressCallback, minimize
 from talos_sts.robustness import RobustnessCheck, check_robustness
 from talos_sts.robustness import summary_line as robustness_line
@@ -50,6 +54,14 @@ class RunOutcome:
     verdict: StandVerdict
     fun0: float
     robustness: list[RobustnessCheck] = field(default_factory=list)  # perturbed replays of x
+    incomplete: list[str] = field(default_factory=list)  # what is missing and why ([]: nothing)
+    error: Exception | None = None  # a later step's error, raised again once the files exist
+    stopped: bool = False  # Ctrl-C during the steps after the solver
+
+    @property
+    def interrupted(self) -> bool:
+        """Ctrl-C stopped the solver (``x`` is the best so far) or a step after it."""
+        return self.stopped or self.result.message.startswith("interrupted")
 
     @property
     def force(self) -> NDArray[np.float64]:
@@ -103,19 +115,34 @@ def optimize_standup(
         resume=resume,
         callback=callback,
     )
-    rollout = problem.simulate(result.x[None])
-    verdict = judge(scene, rollout, problem.sim)[0]
-    checks = check_robustness(problem, result.x) if robustness else []
-    return RunOutcome(problem, result, rollout, verdict, fun0, checks)
+    incomplete: list[str] = []
+    if result.message.startswith("interrupted"):
+        incomplete.append(f"optimisation: {result.message} (x is the best point found)")
+    # The best pull's rollout and verdict take well under a second: a Ctrl-C waits for them.
+    with io.defer_interrupts(raise_after=False) as deferred:
+        rollout = problem.simulate(result.x[None])
+        verdict = judge(scene, rollout, problem.sim)[0]
+    stopped = deferred.interrupted
+    checks: list[RobustnessCheck] = []
+    error: Exception | None = None
+    if robustness and (stopped or incomplete):
+        incomplete.append("robustness: not checked, the run was interrupted (Ctrl-C)")
+    elif robustness:
+        try:
+            checks = check_robustness(problem, result.x)
+        except KeyboardInterrupt:
+            stopped = True
+            incomplete.append("robustness: interrupted (Ctrl-C) during the perturbed replays")
+        except Exception as exc:
+            error = exc
+            incomplete.append(f"robustness: failed ({type(exc).__name__}: {exc})")
+    return RunOutcome(problem, result, rollout, verdict, fun0, checks, incomplete, error, stopped)
 
 
 def atomic_write_text(path: Path, text: str) -> None:
-    """Write a file so that a reader sees the old or the new content, never half of it."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-    os.replace(tmp, path)
+    """Write a file so that a reader sees the old or the new content, never half of it
+    (:func:`talos_sts.io.write_text`)."""
+    io.write_text(path, text)
 
 
 def versions() -> dict[str, str]:
@@ -176,6 +203,7 @@ def result_dict(outcome: RunOutcome) -> dict[str, Any]:
         "saturated_joints": saturated_dicts(usage),
         "torque_note": summary_line(usage),
         "robustness": robustness_dict(outcome.robustness),
+        "incomplete": list(outcome.incomplete),
     }
 
 
@@ -189,27 +217,39 @@ def robustness_dict(checks: list[RobustnessCheck]) -> dict[str, Any]:
     }
 
 
+#: The files :func:`write_run` writes (and replaces as one set).
+RUN_FILES = ("result.json", "force_profile.csv", "trajectory.csv", "sensors.npz", "convergence.png")
+
+
 def write_run(outcome: RunOutcome, out_dir: Path) -> dict[str, Any]:
-    """Write the run's files (see module docstring); returns the result.json content."""
+    """Write the run's files (see module docstring) as one set; returns the result.json content.
+
+    Ctrl-C is held back until the files are in place. Other files in ``out_dir`` (the
+    checkpoint, the user's own) are kept.
+    """
+    with io.defer_interrupts(), io.ResultSet(out_dir, own=RUN_FILES) as rs:
+        return _write_run_files(outcome, rs)
+
+
+def _write_run_files(outcome: RunOutcome, rs: io.ResultSet) -> dict[str, Any]:
     from talos_sts.plots import plot_convergence
 
-    out_dir.mkdir(parents=True, exist_ok=True)
     p = outcome.problem
-    data = result_dict(outcome)
-    atomic_write_text(out_dir / "result.json", json.dumps(data, indent=2, default=_json_default))
+    data = io.to_jsonable(result_dict(outcome))
+    rs.write_json("result.json", data)
     f = outcome.force
     rows = np.column_stack([p.time, p.phase, f])
     np.savetxt(
-        out_dir / "force_profile.csv",
+        rs.path("force_profile.csv"),
         rows,
         delimiter=",",
         fmt="%.17g",  # exact: `simulate --force-csv` replays the very same rollout
         header="time,phase,force_left,force_right",
         comments="",
     )
-    p.trajectory.to_csv(out_dir / "trajectory.csv")
-    save_rollout_npz(p.scene, outcome.rollout, out_dir / "sensors.npz", force=f)
-    plot_convergence({outcome.result.solver: outcome.result}, out_dir / "convergence.png")
+    p.trajectory.to_csv(rs.path("trajectory.csv"))
+    save_rollout_npz(p.scene, outcome.rollout, rs.path("sensors.npz"), force=f)
+    plot_convergence({outcome.result.solver: outcome.result}, rs.path("convergence.png"))
     return data
 
 
@@ -232,11 +272,3 @@ def save_rollout_npz(
     if force is not None:
         arrays["hand_force"] = force
     np.savez_compressed(path, **arrays)  # type: ignore[arg-type]
-
-
-def _json_default(o: object) -> object:
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")

@@ -174,7 +174,12 @@ class Simulator:
         return self._result(state, sens, ctrl)
 
     def other_floor_contacts(self, qpos: NDArray[np.float64]) -> NDArray[np.bool_]:
-        """For configurations (K, nq): does any robot geom but a sole touch the floor? (K,)"""
+        """For configurations (K, nq): does any robot geom but a sole touch the floor? (K,)
+
+        Rows that are not finite (or absurdly large, > 1e6) are never handed to MuJoCo (its
+        collision code can crash on them): they answer ``False``; such a rollout is marked
+        ``diverged`` and judged a failure for that reason.
+        """
         m, d = self.model, self._scratch
         floor = m.geom("floor").id
         soles = (
@@ -183,6 +188,8 @@ class Simulator:
         robot_root = m.body("base_link").id
         out = np.zeros(qpos.shape[0], dtype=bool)
         for k, q in enumerate(qpos):
+            if not finite_state(q):
+                continue
             d.qpos[:] = q
             mujoco.mj_kinematics(m, d)
             mujoco.mj_collision(m, d)
@@ -212,6 +219,11 @@ class Simulator:
         if bad.any():
             log.warning("%d of %d rollouts diverged", int(bad.sum()), bad.size)
         return RolloutResult(time, sens, qpos, qvel, ctrl, bad)
+
+
+def finite_state(q: NDArray[np.float64], limit: float = 1e6) -> bool:
+    """Whether a state vector may be handed to MuJoCo's kinematics: finite and ``|q| <= limit``."""
+    return bool(np.all(np.isfinite(q)) and np.all(np.abs(q) <= limit))
 
 
 def check_finite(result: RolloutResult) -> None:

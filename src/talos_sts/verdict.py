@@ -140,7 +140,9 @@ def judge(
     sim = sim or Simulator(scene, nthread=1)
     out = []
     for i in range(result.n):
-        other = bool(sim.other_floor_contacts(result.qpos[i, ::stride]).any())
+        # A diverged rollout fails on that alone; its states are never handed to MuJoCo.
+        diverged = bool(result.diverged[i])
+        other = not diverged and bool(sim.other_floor_contacts(result.qpos[i, ::stride]).any())
         reasons = []
         if abs(err[i]) > c.head_tolerance:
             reasons.append(f"final head {head_z[i]:.3f} m is {err[i]:+.3f} m from standing")
@@ -152,7 +154,7 @@ def judge(
             reasons.append(f"a foot slid {100 * slip[i]:.1f} cm")
         if other:
             reasons.append("a body other than the feet touched the floor")
-        if result.diverged[i]:
+        if diverged:
             reasons.append("the simulation diverged")
         out.append(
             StandVerdict(
