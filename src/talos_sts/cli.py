@@ -10,6 +10,13 @@
 ``--config FILE`` (TOML/JSON, sections ``scene``, ``problem`` and, for ``optimize``, ``solver``)
 and ``--set SECTION.FIELD=VALUE`` override any configuration field, e.g.
 ``--set scene.seat_height=0.32`` or ``--set solver.pop_size=100``.
+
+Exit codes: 0 success; 1 an unexpected error (one line on stderr, the full traceback in a crash
+report in the system's temporary folder); 2 a usage, input or output-folder error (the message
+says what to fix); 130 interrupted (Ctrl-C; what was computed is written first, marked
+incomplete). The output folder is checked before any work, and results are written as one set
+(:mod:`talos_sts.io`). Heavy modules (MuJoCo, numpy) are imported inside the commands, so a
+Ctrl-C while they load is an ordinary interruption, not a traceback.
 """
 
 from __future__ import annotations
@@ -21,14 +28,15 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from talos_sts import __version__
 from talos_sts.config import from_dict, load_sections, merge, parse_overrides
 from talos_sts.errors import ConfigError, TalosStsError
-from talos_sts.scene import SceneConfig, TalosScene, build_scene
-from talos_sts.standup import StandUpConfig, StandUpProblem
-from talos_sts.trajectory import JointTrajectory
+
+if TYPE_CHECKING:  # imported where used: they load MuJoCo (see the module docstring)
+    from talos_sts.scene import SceneConfig, TalosScene
+    from talos_sts.trajectory import JointTrajectory
 
 SECTIONS = ("scene", "problem", "solver")
 SOLVER_NAMES = ("slsqp", "ga", "cmaes")
@@ -40,7 +48,21 @@ EPILOG = """examples:
   talos-sts optimize --motion demo --solver slsqp --rbf 6 --out results/slsqp6
   talos-sts optimize --solver ga --rbf 6 --seed 1 --max-evals 3000 --out results/ga6 --resume
   talos-sts demo --quick
+
+exit codes:
+  0    success
+  1    unexpected error: one line on stderr and the path of the full crash report
+       (a talos-sts-crash-*.txt file in the system's temporary folder)
+  2    usage, input or output-folder error; the message says what to fix
+  130  interrupted (Ctrl-C); results computed before it are written, marked incomplete
+
+--out folders are checked before any work (not a file, writable), never emptied: only the
+command's own files are replaced, as one set (the earlier set or the new one, never a mix).
 """
+
+#: The files each command writes into ``--out`` (replaced as one set, other files kept).
+SIMULATE_FILES = ("sensors.csv", "sensors.npz", "trajectory.csv", "verdict.json")
+MJCF_FILES = ("talos_sts_scene.xml", "meshes/*")
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -151,6 +173,8 @@ def _configs(
 ) -> tuple[SceneConfig, dict[str, Any], dict[str, Any]]:
     """The scene config, the problem's fields and the solver's options, from the config file
     with the ``--set`` overrides merged in."""
+    from talos_sts.scene import SceneConfig
+
     data: dict[str, Any] = {}
     if args.config:
         data = load_sections(args.config)
@@ -205,14 +229,18 @@ def load_motion_trajectory(spec: str, scene: TalosScene) -> JointTrajectory:
 
 
 def cmd_model_info(args: argparse.Namespace) -> int:
-    from talos_sts.scene import scene_summary
+    from talos_sts import io
+    from talos_sts.scene import build_scene, scene_summary
 
+    if args.export_mjcf:
+        io.check_output_dir(args.export_mjcf)
     scene_cfg, _, _ = _configs(args)
     scene = build_scene(scene_cfg)
     info: dict[str, Any] = scene_summary(scene)
     if args.export_mjcf:
-        path = scene.export_mjcf(args.export_mjcf)
-        info["exported_mjcf"] = str(path)
+        with io.defer_interrupts(), io.ResultSet(args.export_mjcf, own=MJCF_FILES) as rs:
+            scene.export_mjcf(rs.staging)  # mesh paths are relative: the folder can move
+        info["exported_mjcf"] = str(args.export_mjcf / "talos_sts_scene.xml")
     if args.json:
         print(json.dumps(info, indent=2))
         return 0
@@ -245,12 +273,15 @@ def cmd_model_info(args: argparse.Namespace) -> int:
 def cmd_simulate(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from talos_sts.runs import atomic_write_text, save_rollout_npz
+    from talos_sts import io
+    from talos_sts.runs import save_rollout_npz
+    from talos_sts.scene import build_scene
     from talos_sts.sim import Simulator
     from talos_sts.torques import saturated_dicts, summary_line, torque_usage
     from talos_sts.trajectory import ForceProfile, read_force_csv
     from talos_sts.verdict import judge
 
+    io.check_output_dir(args.out)
     scene_cfg, _, _ = _configs(args)
     scene = build_scene(scene_cfg)
     traj = load_motion_trajectory(args.trajectory, scene)
@@ -265,27 +296,27 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     verdict = judge(scene, result, sim)[0]
     usage = torque_usage(scene, result)
     out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
-    save_rollout_npz(scene, result, out / "sensors.npz", force=force.at(times))
-    cols, names = [result.time[:, None]], ["time"]
-    for name, s in scene.sensors.items():
-        cols.append(scene.sensor(result.sensordata[0], name))
-        names += [name] if s.dim == 1 else [f"{name}_{i}" for i in range(s.dim)]
-    np.savetxt(
-        out / "sensors.csv",
-        np.hstack(cols),
-        delimiter=",",
-        fmt="%.7g",
-        header=",".join(names),
-        comments="",
-    )
-    traj.to_csv(out / "trajectory.csv")
     report = {
         **verdict.to_dict(),
         "joint_torques": [u.to_dict() for u in usage],
         "saturated_joints": saturated_dicts(usage),
     }
-    atomic_write_text(out / "verdict.json", json.dumps(report, indent=2, default=float))
+    with io.defer_interrupts(), io.ResultSet(out, own=SIMULATE_FILES) as rs:
+        save_rollout_npz(scene, result, rs.path("sensors.npz"), force=force.at(times))
+        cols, names = [result.time[:, None]], ["time"]
+        for name, s in scene.sensors.items():
+            cols.append(scene.sensor(result.sensordata[0], name))
+            names += [name] if s.dim == 1 else [f"{name}_{i}" for i in range(s.dim)]
+        np.savetxt(
+            rs.path("sensors.csv"),
+            np.hstack(cols),
+            delimiter=",",
+            fmt="%.7g",
+            header=",".join(names),
+            comments="",
+        )
+        traj.to_csv(rs.path("trajectory.csv"))
+        rs.write_json("verdict.json", report)
     print(
         f"{'stood up' if verdict.stood else 'did not stand up'}: "
         f"{'; '.join(verdict.reasons) or 'all criteria met'}"
@@ -296,8 +327,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def cmd_retarget(args: argparse.Namespace) -> int:
+    from talos_sts import io
     from talos_sts.retarget import retarget_file, write_retarget
+    from talos_sts.scene import build_scene
 
+    io.check_output_dir(args.out)
     scene_cfg, _, _ = _configs(args)
     scene = build_scene(scene_cfg)
     res = retarget_file(args.file, scene, fmt=args.format, markers=args.markers, cycle=args.cycle)
@@ -307,11 +341,15 @@ def cmd_retarget(args: argparse.Namespace) -> int:
 
 
 def cmd_optimize(args: argparse.Namespace) -> int:
+    from talos_sts import io
     from talos_sts.robustness import summary_line as robustness_line
     from talos_sts.runs import optimize_standup, write_run
+    from talos_sts.scene import build_scene
+    from talos_sts.standup import StandUpConfig, StandUpProblem
     from talos_sts.torques import summary_line
     from talos_sts.trajectory import read_force_csv
 
+    io.check_output_dir(args.out)
     if args.solver not in SOLVER_NAMES:
         raise ConfigError(f"unknown solver {args.solver!r}; choose {', '.join(SOLVER_NAMES)}")
     scene_cfg, problem_data, solver_options = _configs(args, solver_section=True)
@@ -369,12 +407,21 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     print(
         f"wrote {out}/result.json, force_profile.csv, trajectory.csv, sensors.npz, convergence.png"
     )
+    for note in outcome.incomplete:
+        print(f"incomplete: {note}", file=sys.stderr)
+    if outcome.error is not None:
+        raise outcome.error
+    if outcome.interrupted:
+        raise KeyboardInterrupt
     return 0
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
+    from talos_sts import io
     from talos_sts.demo import run_demo
+    from talos_sts.standup import StandUpConfig
 
+    io.check_output_dir(args.out)
     scene_cfg, problem_data, _ = _configs(args)
     if "m" in problem_data:
         raise ConfigError("demo runs m = 6 and m = 20 itself; drop problem.m (use optimize)")
@@ -412,20 +459,42 @@ COMMANDS = {
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    logging.basicConfig(
-        level=logging.INFO if args.verbose else logging.WARNING,
-        format="%(levelname)s %(name)s: %(message)s",
-    )
+    """Run one command; returns the exit code (0, 1, 2 or 130: see ``--help``)."""
+    words = list(sys.argv[1:] if argv is None else argv)
+    command = "?"
     try:
+        parser = build_parser()
+        args = parser.parse_args(words)
+        command = args.command
+        logging.basicConfig(
+            level=logging.INFO if args.verbose else logging.WARNING,
+            format="%(levelname)s %(name)s: %(message)s",
+        )
+        from talos_sts.io import route_mujoco_warnings
+
+        route_mujoco_warnings()  # not MUJOCO_LOG.TXT in the current folder
         return COMMANDS[args.command](args)
     except TalosStsError as exc:
-        print(f"talos-sts {args.command}: error: {exc}", file=sys.stderr)
+        print(f"talos-sts {command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"talos-sts {args.command}: interrupted", file=sys.stderr)
+        print(f"talos-sts {command}: interrupted", file=sys.stderr)
         return 130
+    except OSError as exc:  # a file that cannot be read or written: the user can fix it
+        where = f" {exc.filename}" if exc.filename else ""
+        print(f"talos-sts {command}: error:{where}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except Exception as exc:
+        from talos_sts.io import write_crash_report
+
+        report = write_crash_report(exc, words)
+        where = f"full report: {report}" if report else "no report could be written"
+        print(
+            f"talos-sts {command}: unexpected error: {type(exc).__name__}: {exc} ({where}; "
+            "please include it when reporting the problem)",
+            file=sys.stderr,
+        )
+        return 1
 
 
 if __name__ == "__main__":

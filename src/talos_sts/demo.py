@@ -24,12 +24,17 @@ Where off-screen rendering is not possible the PNG renders and MP4s are left out
 says what to install. The "best" run is the one with the lowest J among those that stood up
 (among all runs if none did).
 
-Atomic replacement: everything is built in a hidden sibling folder
-``.<name>.tmp-<pid>-XXXX`` and swapped in at the end (old folder renamed to ``.<name>.old``,
-new one renamed to ``out_dir``, old one removed), so a run that crashes or is killed half-way
-leaves the earlier results in place and readable. A run that fails cleans its temporary folder;
-a killed run's folder is removed by the next run (its process id is gone), and a swap
-interrupted between its two renames is undone by the next run.
+Writing: the files above are the demo's own set (:data:`OWN_FILES`), written with
+:class:`talos_sts.io.ResultSet`: built in a hidden staging folder inside ``out_dir`` and
+committed at the end, so ``out_dir`` holds the earlier demo's files or this one's, never a mix,
+and a run that crashes or is killed before the end leaves the earlier results in place and
+readable. Files in ``out_dir`` that are not the demo's own are kept (the folder is never
+emptied); the demo's own files that this run does not make (renders after ``--no-render``) are
+removed with the commit. When the runs are interrupted (Ctrl-C) or one fails after at least one
+run finished, the finished runs are still written, with figures, table, summary and report, and
+``summary.json``'s ``"incomplete"`` says what is missing and why (renders are then skipped);
+then the interruption (or the error) is raised again. Leftovers of older versions' whole-folder
+swap (``.<name>.old``, ``.<name>.tmp-<pid>-XXXX`` siblings) are tidied.
 """
 
 from __future__ import annotations
@@ -45,7 +50,6 @@ import os
 import platform
 import re
 import shutil
-import tempfile
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -55,10 +59,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from talos_sts import io as outputs
 from talos_sts.costs import total_cost
-from talos_sts.errors import ConfigError, RenderError
+from talos_sts.errors import ConfigError, RenderError, TrajectoryError
 from talos_sts.optimize import Progress
 from talos_sts.runs import (
+    RUN_FILES,
     RunOutcome,
     atomic_write_text,
     optimize_standup,
@@ -97,6 +103,9 @@ FILES: dict[str, str] = {
     "video_assisted": "standup_assisted.mp4",
     "video_unassisted": "standup_unassisted.mp4",
 }
+
+#: The demo's own files in ``out_dir`` (patterns): replaced as one set, every other file kept.
+OWN_FILES: tuple[str, ...] = (*FILES.values(), *(f"runs/*/{name}" for name in RUN_FILES))
 
 TABLE_COLUMNS: tuple[str, ...] = (
     "run",
@@ -347,21 +356,6 @@ def _finite(v: float | np.floating[Any]) -> float | None:
     return f if math.isfinite(f) else None
 
 
-def _jsonable(v: Any) -> Any:
-    """``v`` with numpy scalars as Python numbers, tuples as lists, NaN/inf as ``None``."""
-    if isinstance(v, Mapping):
-        return {str(k): _jsonable(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple, np.ndarray)):
-        return [_jsonable(x) for x in v]
-    if isinstance(v, (bool, np.bool_)):
-        return bool(v)
-    if isinstance(v, (int, np.integer)):
-        return int(v)
-    if isinstance(v, (float, np.floating)):
-        return _finite(v)
-    return v
-
-
 def _verdict_dict(v: StandVerdict) -> dict[str, Any]:
     d = v.to_dict()
     return {
@@ -492,27 +486,6 @@ def _tidy_siblings(out_dir: Path) -> None:
             shutil.rmtree(p, ignore_errors=True)
 
 
-def _open_permissions(root: Path) -> None:
-    """Give the new folder the usual umask permissions (mkdtemp/mkstemp make them private)."""
-    mask = os.umask(0)
-    os.umask(mask)
-    for dirpath, _dirs, files in os.walk(root):
-        os.chmod(dirpath, 0o777 & ~mask)
-        for f in files:
-            os.chmod(os.path.join(dirpath, f), 0o666 & ~mask)
-
-
-def _swap_in(tmp: Path, out_dir: Path) -> None:
-    """Replace ``out_dir`` by ``tmp``: old -> ``.<name>.old``, tmp -> out_dir, remove old."""
-    old = _old_dir(out_dir)
-    if old.exists():
-        shutil.rmtree(old)
-    if out_dir.exists():
-        os.rename(out_dir, old)
-    os.rename(tmp, out_dir)
-    shutil.rmtree(old, ignore_errors=True)
-
-
 # -- the demo ---------------------------------------------------------------------------------
 
 
@@ -535,7 +508,8 @@ def run_demo(
             ones (:meth:`DemoBudget.full`, about 5 minutes on 2 cores).
         progress: called with one line of text per stage and, at most every
             ``budget.progress_every_s`` seconds, with a solver's evaluations and best J. An
-            exception it raises aborts the run (``out_dir`` is left as it was).
+            exception it raises aborts the run: ``out_dir`` is left as it was, or, when it is
+            raised in a later run, gets the finished runs marked incomplete (module docs).
         budget: overrides the budget chosen by ``quick`` (e.g. :meth:`DemoBudget.tiny`).
         seed: random seed of every run (GA, CMA-ES).
         render: ``False`` skips the renders and videos (the report says so); ``None`` renders
@@ -556,17 +530,16 @@ def run_demo(
         if progress is not None:
             progress(msg)
 
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    _tidy_siblings(out_dir)
-    tmp = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f"{_tmp_prefix(out_dir)}{os.getpid()}-"))
-    try:
+    outputs.check_output_dir(out_dir)
+    if out_dir.name and out_dir.parent.is_dir():
+        _tidy_siblings(out_dir)  # what the whole-folder swap of older versions left
+    pending: list[BaseException] = []
+    with outputs.ResultSet(out_dir, own=OWN_FILES) as rs:
         configs = (scene_config or SceneConfig(), problem_config or StandUpConfig())
-        summary = _build(tmp, b, quick, seed, render, configs, say, t_start)
-        _open_permissions(tmp)
-        _swap_in(tmp, out_dir)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+        summary = _build(rs.staging, b, quick, seed, render, configs, say, t_start, pending)
+    if pending:
+        say(f"wrote the finished runs, marked incomplete: {out_dir / FILES['report']}")
+        raise pending[0]
     say(f"done in {time.perf_counter() - t_start:.0f} s: {out_dir / FILES['report']}")
     return summary
 
@@ -580,8 +553,15 @@ def _build(
     configs: tuple[SceneConfig, StandUpConfig],
     say: ProgressFn,
     t_start: float,
+    pending: list[BaseException] | None = None,
 ) -> dict[str, Any]:
+    """Build every file in ``out``. When the runs stop early (Ctrl-C, an error) after one
+    finished, the rest is built from the finished runs, the reason is put in ``pending`` (to be
+    raised once the files are written) and ``summary["incomplete"]`` says what is missing."""
     from talos_sts.plots import plot_angles, plot_convergence, plot_force_profiles
+
+    pending = [] if pending is None else pending
+    incomplete: list[str] = []
 
     scene_config, problem_config = configs
     say("building the TALOS scene")
@@ -622,21 +602,29 @@ def _build(
         outcomes: dict[str, RunOutcome] = {}
         run_rows: list[dict[str, Any]] = []
         for k, spec in enumerate(b.runs, 1):
-            say(f"run {k}/{len(b.runs)}: {spec.label}, up to {spec.max_evals} evaluations")
-            outcome = optimize_standup(
-                scene,
-                trajectory,
-                problem_for(spec.m).config,
-                spec.solver,
-                seed=seed,
-                max_evals=spec.max_evals,
-                options=dict(spec.options),
-                callback=_Forwarder(say, spec.label, b.progress_every_s),
-                problem=problem_for(spec.m),
-            )
-            if outcome.result.message.startswith("interrupted"):
-                raise KeyboardInterrupt(outcome.result.message)
-            write_run(outcome, out / "runs" / spec.name)
+            try:
+                say(f"run {k}/{len(b.runs)}: {spec.label}, up to {spec.max_evals} evaluations")
+                outcome = optimize_standup(
+                    scene,
+                    trajectory,
+                    problem_for(spec.m).config,
+                    spec.solver,
+                    seed=seed,
+                    max_evals=spec.max_evals,
+                    options=dict(spec.options),
+                    callback=_Forwarder(say, spec.label, b.progress_every_s),
+                    problem=problem_for(spec.m),
+                )
+                write_run(outcome, out / "runs" / spec.name)
+            except (KeyboardInterrupt, Exception) as exc:
+                if not outcomes:
+                    raise  # nothing finished: the earlier results stay as they were
+                pending.append(exc)
+                why = "interrupted (Ctrl-C)" if isinstance(exc, KeyboardInterrupt) else repr(exc)
+                incomplete += [
+                    f"{r.name}: not run, the demo stopped: {why}" for r in b.runs[k - 1 :]
+                ]
+                break
             outcomes[spec.name] = outcome
             row = _run_summary(spec, outcome)
             run_rows.append(row)
@@ -645,6 +633,14 @@ def _build(
                 f"{outcome.result.nfev} evaluations in {outcome.result.wall_time_s:.1f} s, "
                 + ("stood up" if outcome.verdict.stood else "did not stand up")
             )
+            if outcome.interrupted or outcome.error is not None:
+                pending.append(outcome.error or KeyboardInterrupt())
+                incomplete += [f"{spec.name}: {note}" for note in outcome.incomplete]
+                incomplete += [f"{r.name}: not run, the demo was stopped" for r in b.runs[k:]]
+                break
+        if pending:
+            render = False
+            incomplete.append("renders and videos: skipped, the demo was stopped")
 
         stood = [r for r in run_rows if r["stood"]] or run_rows
         best = min(stood, key=lambda r: math.inf if r["fun"] is None else r["fun"])
@@ -676,6 +672,8 @@ def _build(
         files["angles"] = FILES["angles"]
 
         rendering = _renders(scene, b, render, best_out, base_roll.qpos[0], t, out, files, say)
+        if pending:
+            rendering["message"] = "rendering was skipped: the demo was stopped before the end."
     finally:
         sim.close()
 
@@ -718,11 +716,12 @@ def _build(
         "rendering": rendering,
         "files": {**files, "report": FILES["report"], "summary": FILES["summary"]},
         "total_wall_time_s": time.perf_counter() - t_start,
+        "incomplete": incomplete,
     }
     summary["files"]["table"] = FILES["table"]
     say("writing table.csv, summary.json and index.html")
     atomic_write_text(out / FILES["table"], _table_csv(run_rows))
-    text = json.dumps(_jsonable(summary), indent=2, allow_nan=False) + "\n"
+    text = outputs.dumps_json(summary)
     atomic_write_text(out / FILES["summary"], text)
     summary = json.loads(text)  # exactly what summary.json holds (tuples as lists, ...)
     from talos_sts.report import write_report
@@ -807,7 +806,7 @@ def _renders(
         say(what)
         try:
             job(out / FILES[key])
-        except RenderError as exc:
+        except (RenderError, TrajectoryError) as exc:  # TrajectoryError: non-finite states
             log.warning("%s failed: %s", what, exc)
             info["errors"].append(f"{FILES[key]}: {exc}")
         else:

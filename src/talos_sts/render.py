@@ -29,7 +29,8 @@ collision primitives (group 3), the hidden collision meshes (group 4) and the si
 are not.
 
 All images are ``(height, width, 3)`` ``uint8`` RGB arrays, row 0 at the top. Files are written
-atomically: to a temporary name in the target folder, then renamed with :func:`os.replace`.
+atomically: to a temporary name in the target folder, fsync-ed, then renamed with
+:func:`os.replace` (:mod:`talos_sts.io`).
 An OpenGL context belongs to the thread that made it: use a :class:`FrameRenderer` from one
 thread only.
 """
@@ -42,7 +43,6 @@ import logging
 import math
 import os
 import sys
-import tempfile
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -371,17 +371,12 @@ class FrameRenderer:
 
 @contextmanager
 def _atomic_path(path: Path) -> Iterator[Path]:
-    """A temporary path next to ``path`` (same suffix); renamed onto ``path`` on success."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
-    os.close(fd)
-    tmp = Path(tmp_name)
-    try:
+    """A temporary path next to ``path`` (same suffix); fsync-ed, given the usual file mode and
+    renamed onto ``path`` on success, removed on an error (:func:`talos_sts.io.atomic_path`)."""
+    from talos_sts.io import atomic_path
+
+    with atomic_path(path) as tmp:
         yield tmp
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
 
 
 def _pil_image(rgb: NDArray[np.uint8]) -> PILImage.Image:

@@ -15,7 +15,6 @@ clipped sample. Defaults, documented:
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -25,6 +24,7 @@ import mujoco
 import numpy as np
 
 from talos_sts.errors import ConfigError
+from talos_sts.io import dumps_json
 from talos_sts.motion import read_motion
 from talos_sts.motion.processing import ProcessedDemo, ProcessingConfig, process
 from talos_sts.motion.synthetic import demo_path
@@ -157,11 +157,28 @@ def demo_trajectory(scene: TalosScene) -> tuple[JointTrajectory, JointAngles]:
     return res.trajectory, res.human
 
 
+RETARGET_FILES = (
+    "human_angles.csv",
+    "talos_targets.csv",
+    "retarget.npz",
+    "feasibility.json",
+    "retarget.png",
+)
+
+
 def write_retarget(res: Retargeted, scene: TalosScene, out: Path) -> list[Path]:
-    """human_angles.csv, talos_targets.csv, retarget.npz, feasibility.json, retarget.png."""
+    """human_angles.csv, talos_targets.csv, retarget.npz, feasibility.json, retarget.png, as one
+    set (:class:`talos_sts.io.ResultSet`: the earlier set or this one, other files kept)."""
+    from talos_sts import io
+
+    with io.defer_interrupts(), io.ResultSet(out, own=RETARGET_FILES) as rs:
+        _write_retarget_files(res, rs.staging)
+    return [Path(out) / name for name in RETARGET_FILES]
+
+
+def _write_retarget_files(res: Retargeted, out: Path) -> list[Path]:
     from talos_sts.plots import plot_angles
 
-    out.mkdir(parents=True, exist_ok=True)
     files = [out / "human_angles.csv", out / "talos_targets.csv", out / "retarget.npz"]
     res.human.to_csv(files[0])
     res.trajectory.to_csv(files[1])
@@ -174,7 +191,7 @@ def write_retarget(res: Retargeted, scene: TalosScene, out: Path) -> list[Path]:
         joint_names=np.array(res.trajectory.joint_names),
     )
     files.append(out / "feasibility.json")
-    files[-1].write_text(json.dumps(res.feasibility, indent=2, default=float))
+    files[-1].write_text(dumps_json(res.feasibility))
     tr = res.trajectory
     human = {
         n: np.degrees(np.interp(tr.time - tr.time[0] - 0.0, res.human.time, getattr(res.human, n)))

@@ -18,7 +18,6 @@ Security: a pickle can run code when loaded. Only resume checkpoints you wrote y
 
 from __future__ import annotations
 
-import contextlib
 import logging
 import os
 import pickle
@@ -72,19 +71,10 @@ def make_fingerprint(
 
 def save_checkpoint(path: str | os.PathLike[str], payload: Mapping[str, Any]) -> None:
     """Pickle ``payload`` to ``path`` atomically (temporary file + :func:`os.replace`)."""
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "wb") as fh:
-            pickle.dump(dict(payload), fh, protocol=pickle.HIGHEST_PROTOCOL)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, target)
-    finally:
-        # Only left behind when writing failed (or was interrupted) before the replace.
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
+    from talos_sts.io import atomic_file  # fsync, usual file mode, temp file removed on error
+
+    with atomic_file(path, "wb") as fh:
+        pickle.dump(dict(payload), fh, protocol=pickle.HIGHEST_PROTOCOL)
 
 
 def _describe_mismatch(found: Mapping[str, Any], expected: Mapping[str, Any]) -> str:
