@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -194,3 +197,156 @@ def test_the_help_examples_parse_and_their_settings_are_valid(
         args = build_parser().parse_args(shlex.split(example)[1:])
         _, problem, _ = _configs(args, solver_section=args.command == "optimize")
         from_dict(StandUpConfig, problem)
+
+
+# -- reliability: the output folder, exit codes, crash reports, partial results ---------------
+
+
+def test_simulate_keeps_what_is_not_its_own_and_writes_readable_files(tmp_path: Path) -> None:
+    out = tmp_path / "sim"
+    (out / "x").mkdir(parents=True)
+    (out / "keep.txt").write_text("mine")
+    (out / "verdict.json").write_text("{}")  # its own: replaced
+    old = os.umask(0o022)
+    try:
+        assert main(["simulate", "--settle", "0", "--out", str(out)]) == 0
+    finally:
+        os.umask(old)
+    assert (out / "keep.txt").read_text() == "mine" and (out / "x").is_dir()
+    assert "stood" in json.loads((out / "verdict.json").read_text())
+    for name in ("sensors.csv", "sensors.npz", "trajectory.csv", "verdict.json"):
+        assert ((out / name).stat().st_mode & 0o777) == 0o644, name
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        ["x", "keep.txt", "sensors.csv", "sensors.npz", "trajectory.csv", "verdict.json"]
+    )
+
+
+def _unusable_out(tmp_path: Path, kind: str) -> Path:
+    f = tmp_path / "file.txt"
+    f.write_text("x")
+    if kind == "file":
+        return f
+    if kind == "under a file":
+        return f / "sub"
+    if kind == "device":
+        return Path("/dev/null")
+    if os.geteuid() == 0:  # root ignores mode bits: a folder no one can write to
+        return Path("/proc/1")
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    return ro
+
+
+@pytest.mark.parametrize("kind", ["file", "under a file", "device", "read-only"])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["simulate"],
+        ["retarget", "demo"],
+        ["optimize", "--solver", "slsqp"],
+        ["demo", "--quick", "--no-render"],
+        ["model-info", "--export-mjcf"],
+    ],
+)
+def test_an_unusable_out_is_a_clear_error_before_any_work(
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+    argv: list[str],
+    kind: str,
+) -> None:
+    import talos_sts.scene
+
+    def no_work(*a: object, **k: object) -> None:
+        raise AssertionError("work started before the output folder was checked")
+
+    monkeypatch.setattr(talos_sts.scene, "build_scene", no_work)
+    out = _unusable_out(tmp_path, kind)
+    flag = [] if argv[0] == "model-info" else ["--out"]
+    try:
+        assert main([*argv, *flag, str(out)]) == 2
+    finally:
+        if kind == "read-only" and out.is_relative_to(tmp_path):
+            out.chmod(0o755)
+    err = capsys.readouterr().err
+    assert "error: output folder" in err or "error: cannot write" in err, err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert (tmp_path / "file.txt").read_text() == "x"
+
+
+def test_an_unexpected_error_prints_one_line_and_writes_a_crash_report(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import tempfile
+
+    import talos_sts.cli as cli
+
+    def boom(args: object) -> int:
+        raise ValueError("something nobody expected")
+
+    monkeypatch.setitem(cli.COMMANDS, "model-info", boom)
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    assert main(["model-info"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    assert "unexpected error: ValueError: something nobody expected" in err
+    (report,) = tmp_path.glob("talos-sts-crash-*.txt")
+    assert str(report) in err
+    assert "Traceback" in report.read_text() and "nobody expected" in report.read_text()
+
+
+def test_ctrl_c_exits_130(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import talos_sts.cli as cli
+
+    def interrupted(args: object) -> int:
+        raise KeyboardInterrupt
+
+    monkeypatch.setitem(cli.COMMANDS, "model-info", interrupted)
+    assert main(["model-info"]) == 130
+    assert "interrupted" in capsys.readouterr().err
+
+
+def test_help_documents_the_exit_codes(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    out = capsys.readouterr().out
+    for code in ("0 ", "1 ", "2 ", "130 "):
+        assert f"\n  {code}" in out, code
+    assert "crash report" in out
+
+
+def test_importing_the_cli_does_not_load_mujoco() -> None:
+    # so that a Ctrl-C while MuJoCo loads happens inside main(): exit 130, not a traceback
+    code = "import sys, talos_sts.cli; print('mujoco' in sys.modules, 'numpy' in sys.modules)"
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert proc.stdout.split() == ["False", "False"]
+
+
+@pytest.mark.parametrize(
+    ("failure", "code"), [(KeyboardInterrupt(), 130), (RuntimeError("replay broke"), 1)]
+)
+def test_a_stopped_robustness_check_still_writes_the_result(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, failure: BaseException, code: int
+) -> None:
+    import talos_sts.runs
+
+    def stop(*a: object, **k: object) -> None:
+        raise failure
+
+    monkeypatch.setattr(talos_sts.runs, "check_robustness", stop)
+    out = tmp_path / "ga"
+    (out / "notes.txt").parent.mkdir()
+    (out / "notes.txt").write_text("mine")
+    argv = ["optimize", "--motion", "builtin", "--solver", "ga", "--max-evals", "4"]
+    argv += ["--set", "solver.pop_size=4", "--set", "problem.settle_s=0.1", "--out", str(out)]
+    assert main(argv) == code
+    data = json.loads((out / "result.json").read_text())
+    assert data["robustness"]["replays"] == 0
+    assert len(data["incomplete"]) == 1 and data["incomplete"][0].startswith("robustness:")
+    assert "verdict" in data and data["result"]["nfev"] <= 4
+    for name in ("force_profile.csv", "trajectory.csv", "sensors.npz", "convergence.png"):
+        assert (out / name).stat().st_size > 0, name
+    assert (out / "notes.txt").read_text() == "mine"
