@@ -8,6 +8,7 @@ import math
 import os
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -172,28 +173,49 @@ def test_progress_reports_stages_and_solvers(demo: tuple[Path, dict[str, Any], l
         assert any(m.startswith(label) for m in solver_lines), label
 
 
-def test_a_crash_half_way_leaves_the_earlier_results_intact(tmp_path: Path) -> None:
+def test_a_crash_keeps_the_earlier_results_or_writes_the_finished_runs(tmp_path: Path) -> None:
     out = tmp_path / "demo"
+    (out / "mine").mkdir(parents=True)
+    (out / "keep.txt").write_text("not the demo's")
     first = run_demo(out, quick=True, budget=DemoBudget.tiny(), render=False)
+    assert (out / "keep.txt").read_text() == "not the demo's" and (out / "mine").is_dir()
+    assert first["incomplete"] == []
     before = _snapshot(out)
     assert "Rendering was not possible" in (out / "index.html").read_text()
     assert not (out / FILES["fig5_seated"]).exists()
 
-    def crash(msg: str) -> None:  # inside the GA, after run 1 was written to the temp folder
-        if msg.startswith("genetic algorithm, m = 6: generation 1"):
-            raise RuntimeError("simulated crash")
+    def crash_in(label: str) -> Callable[[str], None]:
+        def crash(msg: str) -> None:  # a solver's progress line, inside the run
+            if msg.startswith(f"{label}: "):
+                raise RuntimeError("simulated crash")
 
+        return crash
+
+    # In the first run: nothing finished, so the earlier results stay exactly as they were.
     with pytest.raises(RuntimeError, match="simulated crash"):
-        run_demo(out, quick=True, progress=crash, budget=DemoBudget.tiny(), render=False)
+        run_demo(out, progress=crash_in("SLSQP, m = 6"), budget=DemoBudget.tiny(), render=False)
     assert _snapshot(out) == before
-    assert _siblings(out) == []
-    summary = json.loads((out / "summary.json").read_text())
-    assert summary == first
-    check_report_numbers((out / "index.html").read_text(), summary)
+    assert _siblings(out) == [] and not [p for p in out.iterdir() if ".talos-sts-set-" in p.name]
+    assert json.loads((out / "summary.json").read_text()) == first
+
+    # In the GA, after run 1 finished: run 1 is written, the rest is listed as missing.
+    with pytest.raises(RuntimeError, match="simulated crash"):
+        run_demo(out, progress=crash_in("genetic algorithm, m = 6"), budget=DemoBudget.tiny(),
+                 render=False, seed=2)  # fmt: skip
+    partial = json.loads((out / "summary.json").read_text())
+    assert partial["seed"] == 2 and [r["name"] for r in partial["runs"]] == ["slsqp_m6"]
+    assert [n.split(":")[0] for n in partial["incomplete"]] == [
+        "ga_m6", "slsqp_m20", "cmaes_m6", "renders and videos"
+    ]  # fmt: skip
+    assert "simulated crash" in partial["incomplete"][0]
+    assert (out / "runs" / "slsqp_m6" / "result.json").is_file()
+    assert not (out / "runs" / "ga_m6").exists()  # the earlier demo's run 2, removed
+    check_report_numbers((out / "index.html").read_text(), partial)
+    assert (out / "keep.txt").read_text() == "not the demo's"
 
     second = run_demo(out, quick=True, budget=DemoBudget.tiny(), render=False, seed=1)
     assert json.loads((out / "summary.json").read_text()) == second
-    assert second["seed"] == 1 and first["seed"] == 0
+    assert second["seed"] == 1 and first["seed"] == 0 and second["incomplete"] == []
     assert _siblings(out) == []
     check_report_numbers((out / "index.html").read_text(), second)
 

@@ -305,6 +305,11 @@ def _roll_forward(out_dir: Path, staging: Path) -> None:
         with contextlib.suppress(FileNotFoundError):
             dst.unlink()
             touched.add(dst.parent)
+        parent = dst.parent
+        while parent != out_dir and parent.is_dir() and not any(parent.iterdir()):
+            parent.rmdir()  # a folder only the removed files were in (runs/<old run>/)
+            touched.add(parent.parent)
+            parent = parent.parent
     for d in sorted(touched, key=lambda q: len(q.parts), reverse=True):
         _fsync_dir(d)
     shutil.rmtree(staging, ignore_errors=True)
