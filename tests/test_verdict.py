@@ -26,3 +26,23 @@ def test_standing_still_is_judged_stood_and_a_fall_is_not(scene, sim):
     assert not v.stood
     assert any("head" in s for s in v.reasons)
     assert v.margin < 0
+
+
+def test_a_diverged_rollout_is_judged_failed_without_handing_nan_to_mujoco(scene, sim):
+    from talos_sts.sim import RolloutResult
+
+    t = 30
+    qpos = np.tile(scene.seated_qpos, (1, t, 1))
+    qpos[0, 10:] = np.nan  # what a diverged rollout leaves; mj_collision on it can segfault
+    qpos[0, 5, 7] = 1e300
+    result = RolloutResult(
+        time=np.arange(1, t + 1) * scene.model.opt.timestep,
+        sensordata=np.full((1, t, scene.model.nsensordata), np.nan),
+        qpos=qpos,
+        qvel=np.full((1, t, scene.model.nv), np.nan),
+        ctrl=np.zeros((1, t, scene.nu)),
+        diverged=np.array([True]),
+    )
+    assert not sim.other_floor_contacts(qpos[0]).any()  # the bad rows are skipped
+    (verdict,) = judge(scene, result, sim)
+    assert not verdict.stood and "the simulation diverged" in verdict.reasons
