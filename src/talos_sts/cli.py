@@ -403,7 +403,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         f"{'' if v.stood else ': ' + '; '.join(v.reasons)}"
     )
     print(summary_line(outcome.torque_usage()))
-    print(robustness_line(outcome.robustness))
+    print(robustness_line(outcome.robustness) if outcome.robustness else "robustness: not checked")
     print(
         f"wrote {out}/result.json, force_profile.csv, trajectory.csv, sensors.npz, convergence.png"
     )
@@ -461,7 +461,7 @@ COMMANDS = {
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one command; returns the exit code (0, 1, 2 or 130: see ``--help``)."""
     words = list(sys.argv[1:] if argv is None else argv)
-    command = "?"
+    command = words[0] if words and not words[0].startswith("-") else "?"
     try:
         parser = build_parser()
         args = parser.parse_args(words)
