@@ -62,7 +62,7 @@ command's own files are replaced, as one set (the earlier set or the new one, ne
 
 #: The files each command writes into ``--out`` (replaced as one set, other files kept).
 SIMULATE_FILES = ("sensors.csv", "sensors.npz", "trajectory.csv", "verdict.json")
-MJCF_FILES = ("talos_sts_scene.xml", "meshes/*")
+MJCF_FILES = ("talos_sts_scene.xml", "meshes/**/*")
 
 
 def _common(p: argparse.ArgumentParser) -> None:

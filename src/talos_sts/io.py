@@ -343,20 +343,15 @@ def recover(out_dir: str | os.PathLike[str]) -> list[str]:
     return done
 
 
-def _matches(rel: str, patterns: Iterable[str]) -> bool:
-    from fnmatch import fnmatchcase
-
-    return any(fnmatchcase(rel, pat) for pat in patterns)
-
-
 class ResultSet:
     """The files of one command, written into ``out_dir`` as one set (see the module docs).
 
     Args:
         out_dir: the output folder; created if missing. Checked with :func:`check_output_dir`.
-        own: the command's own file names, relative to ``out_dir``, as ``fnmatch`` patterns
-            (``"result.json"``, ``"runs/*/sensors.npz"``). Files matching them that the new set
-            lacks are removed when it is committed; every other file is left alone.
+        own: the command's own file names, relative to ``out_dir``, as glob patterns
+            (``"result.json"``, ``"runs/*/sensors.npz"``, ``"meshes/**/*"``). Files matching
+            them that the new set lacks are removed when it is committed; every other file is
+            left alone.
 
     Use as a context manager: files are written under :meth:`path` (or with
     :meth:`write_text` / :meth:`write_json`); leaving the block without an exception commits
@@ -435,9 +430,7 @@ class ResultSet:
                 for d in {(self.staging / rel).parent for rel in files} | {self.staging}:
                     _fsync_dir(d)
                 new = set(files)
-                stale = [
-                    rel for rel in self._existing() if rel not in new and _matches(rel, self.own)
-                ]
+                stale = [rel for rel in self._existing_own() if rel not in new]
                 with _dir_lock(self.out_dir):
                     tmp = self.staging / f"{JOURNAL}.tmp"
                     with open(tmp, "w") as fh:
@@ -470,14 +463,16 @@ class ResultSet:
             return
         shutil.rmtree(self.staging, ignore_errors=True)
 
-    def _existing(self) -> list[str]:
-        out = []
-        for dirpath, dirs, names in os.walk(self.out_dir):
-            d = Path(dirpath)
-            dirs[:] = [n for n in dirs if not _STAGING_RE.match(n)]
-            for n in names:
-                out.append((d / n).relative_to(self.out_dir).as_posix())
-        return out
+    def _existing_own(self) -> list[str]:
+        """The command's own files now in ``out_dir`` (only the ``own`` patterns are globbed:
+        a large folder such as ``--out ~`` is not walked)."""
+        out = set()
+        for pattern in self.own:
+            for p in self.out_dir.glob(pattern):
+                rel = p.relative_to(self.out_dir)
+                if (p.is_file() or p.is_symlink()) and not _STAGING_RE.match(rel.parts[0]):
+                    out.add(rel.as_posix())
+        return sorted(out)
 
 
 # -- Ctrl-C -----------------------------------------------------------------------------------

@@ -18,9 +18,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from talos_sts.errors import SimulationError, TrajectoryError
+from talos_sts.io import route_mujoco_warnings
 from talos_sts.scene import TalosScene
 
 log = logging.getLogger(__name__)
+route_mujoco_warnings()  # to logging, not MUJOCO_LOG.TXT in the current folder (keeps a user's)
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
