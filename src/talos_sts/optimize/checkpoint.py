@@ -188,24 +188,15 @@ def save_checkpoint(
     arrays: Mapping[str, npt.ArrayLike] | None = None,
 ) -> None:
     """Write ``meta`` (JSON data) and ``arrays`` as one uncompressed NPZ, atomically."""
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+    from talos_sts.io import atomic_file  # fsync, usual file mode, temp file removed on error
+
     members: dict[str, Any] = {k: np.asarray(v) for k, v in (arrays or {}).items()}
     if "meta" in members:
         raise SolverError("internal: 'meta' is reserved in a checkpoint")
     text = json.dumps(_canonical(dict(meta)), allow_nan=True)
     members["meta"] = np.frombuffer(text.encode(), dtype=np.uint8)
-    try:
-        with open(tmp, "wb") as fh:
-            np.savez(fh, **members)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, target)
-    finally:
-        # Only left behind when writing failed (or was interrupted) before the replace.
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
+    with atomic_file(path, "wb") as fh:
+        np.savez(fh, **members)
 
 
 def _read(path: Path) -> tuple[dict[str, Any], dict[str, npt.NDArray[Any]]]:
