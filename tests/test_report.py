@@ -120,6 +120,20 @@ def _run(name: str, solver: str, label: str, m: int, fun: float, stood: bool) ->
         "stood": stood,
         "reasons": [] if stood else ["a foot lifted 1.7 cm"],
         "dir": f"runs/{name}",
+        "helper": {
+            "robot": "TALOS v2",
+            "pull_direction": "helper",
+            "capacity_per_hand_N": 150.0,
+            "over_capacity": False,
+            "peak_N": {"left": 122.791708, "right": 122.791708},
+            "peak_time_s": {"left": 0.734, "right": 0.734},
+            "impulse_Ns": {"left": 132.4913477, "right": 132.4913477},
+            "impulse_split_Ns": {
+                "left": {"forward": 120.25, "up": 40.5, "down": 0.0},
+                "right": {"forward": 120.25, "up": 40.5, "down": 0.0},
+            },
+            "min_forward_component": 0.62,
+        },
     }
 
 
@@ -155,6 +169,7 @@ def make_summary(rendering: bool = True) -> dict[str, Any]:
         },
         "rendering": {
             "available": rendering,
+            "arrow_N_per_m": 250.0,
             "message": "off-screen rendering works"
             if rendering
             else "Off-screen rendering needs EGL: apt-get install libegl1 libgl1-mesa-dri",

@@ -158,3 +158,16 @@ def test_a_shifted_pull_replay_matches_a_shifted_force_profile(scene, sim):
 def test_bad_robust_design_settings_are_config_errors(kwargs):
     with pytest.raises(ConfigError):
         StandUpConfig(**kwargs)
+
+
+@pytest.mark.parametrize("solver", ["slsqp", "ga", "cmaes"])
+def test_every_solver_keeps_the_pull_within_the_helpers_capacity(solver):
+    from talos_sts.helper import HelperConfig
+    from talos_sts.scene import SceneConfig, build_scene
+
+    weak = build_scene(SceneConfig(helper=HelperConfig(capacity_per_hand_N=40.0)))
+    p = StandUpProblem(weak, builtin_standup(weak, duration=1.0), StandUpConfig(m=3, settle_s=0.1))
+    assert p.upper.max() == 40.0  # the weights' bound is the capacity
+    options = {"ga": {"pop_size": 6}, "cmaes": {"popsize": 6}}.get(solver, {})
+    result = minimize(p, solver, seed=0, max_evals=12, options=options)
+    assert p.hand_force(result.x[None]).max() <= 40.0 + 1e-9

@@ -780,7 +780,12 @@ def _renders(
     from talos_sts import render as rd
 
     ok, msg = rd.rendering_available()
-    info: dict[str, Any] = {"available": ok, "message": msg, "errors": []}
+    info: dict[str, Any] = {
+        "available": ok,
+        "message": msg,
+        "errors": [],
+        "arrow_N_per_m": 1.0 / ARROW_M_PER_N,
+    }
     if not ok:
         say(f"renders skipped: {msg}")
         return info

@@ -156,10 +156,8 @@ def _intro(h: _Html) -> None:
             if _pull_mode(s) == "helper"
             else "a pull along the forearms (the paper's literal reading) helps it up"
         )
-        + ". Robot: "
-        + h.val("runs.0.helper.robot")
-        + ". "
-        "The pull is a normalised sum of Gaussian radial basis functions whose weights were "
+        + (". Robot: " + h.val("runs.0.helper.robot") + ". " if _has_helper(s) else ". ")
+        + "The pull is a normalised sum of Gaussian radial basis functions whose weights were "
         "optimised to minimise the paper's cost J (head position, foot pitch, torso velocity and "
         f"the squared weights) with {labels}. SLSQP (SciPy) stands for MATLAB's "
         "<em>fmincon</em> (active-set), the genetic algorithm (pymoo) for MATLAB's <em>ga</em>; "
@@ -181,6 +179,10 @@ def _intro(h: _Html) -> None:
         )
 
 
+def _has_helper(s: Mapping[str, Any]) -> bool:
+    return bool(s.get("runs")) and "helper" in s["runs"][0]
+
+
 def _pull_mode(s: Mapping[str, Any]) -> str:
     runs = s.get("runs") or [{}]
     return str(runs[0].get("helper", {}).get("pull_direction", "helper"))
@@ -189,14 +191,14 @@ def _pull_mode(s: Mapping[str, Any]) -> str:
 def _helper(h: _Html) -> None:
     """What the helper does in each run: peak against capacity, when, and where the pull goes."""
     runs = h.s.get("runs", [])
-    if not runs or "helper" not in runs[0]:
+    if not _has_helper(h.s):
         return
     h.add("<h2>What the helper does</h2>")
     h.add(
         "<p>Per hand, world frame. A person in front can only pull toward themselves: the "
         "forward impulse is toward the helper, the up and down impulses are the vertical "
         "component's positive and negative parts; the smallest forward component of the "
-        "direction is taken where the pull exceeds 1&nbsp;N. The helper's capacity is "
+        "direction is taken where the helper pulls (over one newton). The helper's capacity is "
         + h.val("runs.0.helper.capacity_per_hand_N", unit="&nbsp;N")
         + " per hand; every solver's weights are bounded by it.</p>"
     )
@@ -390,7 +392,9 @@ def _renders(h: _Html) -> None:
         h,
         "filmstrip",
         "The assisted stand-up, evenly spaced in time; the red arrows are the helper's pull at "
-        "each hand (1 m of arrow for 250 N).",
+        "each hand (a metre of arrow for "
+        + h.val("rendering.arrow_N_per_m", unit="&nbsp;N")
+        + ").",
         "filmstrip",
     )
     for what, title in (
