@@ -27,7 +27,7 @@ from talos_sts import __version__
 from talos_sts.config import from_dict, load_sections, merge, parse_overrides
 from talos_sts.errors import ConfigError, TalosStsError
 from talos_sts.scene import SceneConfig, TalosScene, build_scene
-from talos_sts.standup import StandUpConfig, StandUpProblem
+from talos_sts.standup import StandUpConfig
 from talos_sts.trajectory import JointTrajectory
 
 SECTIONS = ("scene", "problem", "solver")
@@ -306,56 +306,42 @@ def cmd_retarget(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_optimize(args: argparse.Namespace) -> int:
-    from talos_sts.robustness import summary_line as robustness_line
-    from talos_sts.runs import optimize_standup, write_run
-    from talos_sts.torques import summary_line
-    from talos_sts.trajectory import read_force_csv
-
+def optimize_configs(
+    args: argparse.Namespace,
+) -> tuple[SceneConfig, StandUpConfig, dict[str, Any]]:
+    """The scene, problem and solver settings of an ``optimize`` (or ``sweep``) command line."""
     if args.solver not in SOLVER_NAMES:
         raise ConfigError(f"unknown solver {args.solver!r}; choose {', '.join(SOLVER_NAMES)}")
     scene_cfg, problem_data, solver_options = _configs(args, solver_section=True)
     problem_data.setdefault("m", args.rbf)
-    if args.peak_force is not None:
+    if getattr(args, "peak_force", None) is not None:
         problem_data["peak_force_limit"] = args.peak_force
-    if args.require_stand:
+    if getattr(args, "require_stand", False):
         problem_data["require_stand"] = True
-    cfg = from_dict(StandUpConfig, problem_data)
-    initial = read_force_csv(args.initial_force) if args.initial_force else None
-    scene = build_scene(scene_cfg)
-    traj = load_motion_trajectory(args.motion, scene)
-    problem = StandUpProblem(scene, traj, cfg)
-    if initial is not None:
-        problem.x0, rms = problem.fit_weights(initial)
-        print(
-            f"initial guess: RBF fit of {args.initial_force} (RMS error {rms:.1f} N), "
-            f"weights {', '.join(f'{w:.0f}' for w in problem.x0)} N",
-            file=sys.stderr,
-        )
+    return scene_cfg, from_dict(StandUpConfig, problem_data), solver_options
+
+
+def cmd_optimize(args: argparse.Namespace) -> int:
+    from talos_sts.robustness import summary_line as robustness_line
+    from talos_sts.runs import run_optimization
+    from talos_sts.torques import summary_line
+
+    scene_cfg, cfg, solver_options = optimize_configs(args)
     out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
-    if args.resume and not (out / "checkpoint.pkl").is_file():
-        print(f"--resume: no {out / 'checkpoint.pkl'} yet; starting afresh", file=sys.stderr)
-    print(
-        f"optimising the pull with {args.solver}, m = {cfg.m}, seed {args.seed} "
-        f"({traj.source}, {traj.duration:.2f} s)",
-        file=sys.stderr,
-    )
-    outcome = optimize_standup(
-        scene,
-        traj,
+    outcome = run_optimization(
+        out,
+        scene_cfg,
         cfg,
         args.solver,
+        motion=args.motion,
         seed=args.seed,
         max_evals=args.max_evals,
         options=solver_options,
-        checkpoint=out / "checkpoint.pkl" if args.solver != "slsqp" else None,
+        initial_force=args.initial_force,
         resume=args.resume,
         callback=_progress(),
-        problem=problem,
+        note=lambda msg: print(msg, file=sys.stderr),
     )
-    print(file=sys.stderr)
-    write_run(outcome, out)
     r, v = outcome.result, outcome.verdict
     left, right = outcome.peak_force()
     print(

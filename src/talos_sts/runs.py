@@ -16,6 +16,7 @@ import logging
 import os
 import platform
 import tempfile
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -26,8 +27,8 @@ from numpy.typing import NDArray
 from talos_sts.optimize import OptimizeResult, ProgressCallback, minimize
 from talos_sts.robustness import RobustnessCheck, check_robustness
 from talos_sts.robustness import summary_line as robustness_line
-from talos_sts.scene import TalosScene
-from talos_sts.sim import RolloutResult
+from talos_sts.scene import SceneConfig, TalosScene
+from talos_sts.sim import RolloutResult, Simulator
 from talos_sts.standup import StandUpConfig, StandUpProblem
 from talos_sts.torques import (
     JointTorqueUsage,
@@ -107,6 +108,68 @@ def optimize_standup(
     verdict = judge(scene, rollout, problem.sim)[0]
     checks = check_robustness(problem, result.x) if robustness else []
     return RunOutcome(problem, result, rollout, verdict, fun0, checks)
+
+
+def run_optimization(
+    out: Path,
+    scene_config: SceneConfig,
+    config: StandUpConfig,
+    solver: str,
+    *,
+    motion: str = "demo",
+    seed: int = 0,
+    max_evals: int | None = None,
+    options: dict[str, Any] | None = None,
+    initial_force: Path | None = None,
+    resume: bool = False,
+    callback: ProgressCallback | None = None,
+    nthread: int | None = None,
+    note: Callable[[str], None] | None = None,
+) -> RunOutcome:
+    """``talos-sts optimize`` after its arguments are parsed: build the scene and the motion's
+    targets, solve (checkpointing GA and CMA-ES runs to ``out/checkpoint.pkl``), judge the best
+    pull and write the run's files to ``out`` (see :func:`write_run`). ``nthread``: rollout
+    threads (default all cores); ``note``: where the progress messages go (default nowhere).
+    ``talos-sts sweep`` runs every cell through this same function."""
+    from talos_sts.cli import load_motion_trajectory  # the CLI's --motion rules, one copy
+    from talos_sts.scene import build_scene
+    from talos_sts.trajectory import read_force_csv
+
+    say = note or (lambda _msg: None)
+    initial = read_force_csv(initial_force) if initial_force else None
+    scene = build_scene(scene_config)
+    traj = load_motion_trajectory(motion, scene)
+    sim = Simulator(scene, nthread=nthread) if nthread else None
+    problem = StandUpProblem(scene, traj, config, sim=sim)
+    if initial is not None:
+        problem.x0, rms = problem.fit_weights(initial)
+        say(
+            f"initial guess: RBF fit of {initial_force} (RMS error {rms:.1f} N), "
+            f"weights {', '.join(f'{w:.0f}' for w in problem.x0)} N"
+        )
+    out.mkdir(parents=True, exist_ok=True)
+    if resume and not (out / "checkpoint.pkl").is_file():
+        say(f"--resume: no {out / 'checkpoint.pkl'} yet; starting afresh")
+    say(
+        f"optimising the pull with {solver}, m = {config.m}, seed {seed} "
+        f"({traj.source}, {traj.duration:.2f} s)"
+    )
+    outcome = optimize_standup(
+        scene,
+        traj,
+        config,
+        solver,
+        seed=seed,
+        max_evals=max_evals,
+        options=options,
+        checkpoint=out / "checkpoint.pkl" if solver != "slsqp" else None,
+        resume=resume,
+        callback=callback,
+        problem=problem,
+    )
+    say("")
+    write_run(outcome, out)
+    return outcome
 
 
 def atomic_write_text(path: Path, text: str) -> None:
