@@ -5,6 +5,7 @@
     talos-sts retarget FILE|demo [--format ...] [--markers MAP.toml] [--cycle N] --out DIR
     talos-sts optimize [--motion FILE|demo|builtin] --solver slsqp|ga|cmaes --rbf M
                        [--initial-force FORCE.csv] --out DIR
+    talos-sts sweep --grid SECTION.FIELD=V1,V2 [--seeds 0,1] [--address HOST:PORT] --out DIR
     talos-sts demo [--out DIR] [--quick] [--seed N] [--no-render]
 
 ``--config FILE`` (TOML/JSON, sections ``scene``, ``problem`` and, for ``optimize``, ``solver``)
@@ -135,6 +136,52 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--require-stand", action="store_true", help="stand-up margin as a constraint")
     p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pkl")
     p.add_argument("--out", type=Path, required=True, help="output folder")
+    _common(p)
+
+    p = sub.add_parser(
+        "sweep",
+        help="one optimisation per cell of a grid of settings, as Ray tasks (local or a cluster)",
+        description="Run one optimisation (exactly as 'optimize') per cell of the product of "
+        "the --grid values and the seeds, each cell a Ray task, locally on every core or on a "
+        "Ray cluster (--address). Finished cells are reused when the same command runs again. "
+        "Writes OUT/sweep.csv, sweep.json, sweep.png, index.html and OUT/runs/<key>/.",
+        epilog="""examples:
+  talos-sts sweep --grid scene.seat_height=0.32,0.36,0.40 --solver cmaes --out results/seats
+  talos-sts sweep --grid scene.seat_height=0.32,0.40 --grid problem.k.head=1,2 --seeds 0,1 \\
+      --solver ga --max-evals 2000 --out results/seat_head
+  talos-sts sweep --address HEAD:6379 --grid solver.pop_size=20,50,100 --solver ga \\
+      --out results/pop""",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        "--grid",
+        action="append",
+        default=[],
+        metavar="SECTION.FIELD=V1,V2,...",
+        help="values of one config field (the fields of --set), repeatable; cells = product",
+    )
+    p.add_argument("--motion", default="demo", help="as for optimize: demo, builtin or a file")
+    p.add_argument("--solver", required=True, help="slsqp, ga or cmaes")
+    p.add_argument("--rbf", type=int, default=6, metavar="M", help="number of RBF kernels")
+    p.add_argument("--max-evals", type=int, default=None, help="evaluation budget per cell")
+    p.add_argument("--seeds", default="0", help="comma-separated seeds, e.g. 0,1,2 (default 0)")
+    p.add_argument("--peak-force", type=float, default=None, help="limit per hand [N]")
+    p.add_argument("--require-stand", action="store_true", help="stand-up margin as a constraint")
+    p.add_argument(
+        "--address",
+        default=None,
+        metavar="auto|HOST:PORT",
+        help="join a running Ray cluster (auto: the one 'ray start' runs here); "
+        "default: start a local Ray on every core",
+    )
+    p.add_argument(
+        "--cpus-per-task",
+        type=int,
+        default=1,
+        metavar="N",
+        help="CPUs each cell holds (its rollout threads); default 1",
+    )
+    p.add_argument("--out", type=Path, required=True, help="sweep folder")
     _common(p)
 
     p = sub.add_parser("demo", help="the paper end to end: retarget, optimise x4, figures, report")
@@ -358,6 +405,26 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from talos_sts.sweep import plan_sweep, run_sweep, summary_lines
+
+    plan = plan_sweep(args)  # every cell's settings checked before Ray starts
+    print(
+        f"sweep: {len(plan.cells)} cells ({len(plan.cells) // len(plan.seeds)} settings x "
+        f"{len(plan.seeds)} seeds), {args.solver}, m = {plan.cells[0].problem.m}",
+        file=sys.stderr,
+    )
+    outcome = run_sweep(
+        plan,
+        args.out,
+        address=args.address,
+        cpus_per_task=args.cpus_per_task,
+        command=["talos-sts", *sys.argv[1:]],
+    )
+    print("\n".join(summary_lines(outcome, args.out)))
+    return 0 if outcome.count("failed") == 0 else 1
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     from talos_sts.demo import run_demo
 
@@ -393,6 +460,7 @@ COMMANDS = {
     "simulate": cmd_simulate,
     "retarget": cmd_retarget,
     "optimize": cmd_optimize,
+    "sweep": cmd_sweep,
     "demo": cmd_demo,
 }
 

@@ -1,0 +1,142 @@
+"""``talos-sts sweep`` on a local two-CPU Ray: the table, reuse, a failing cell, bad input."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+import talos_sts
+from talos_sts.cli import main
+from talos_sts.config import _parse_value
+from talos_sts.errors import ConfigError
+from talos_sts.sweep import check_address, parse_grid, split_values
+
+ray = pytest.importorskip("ray")
+
+# The tiniest useful cell: CMA-ES on 2 kernels, one generation of 4 (+ x0), short settle.
+TINY = ["sweep", "--motion", "builtin", "--solver", "cmaes", "--rbf", "2", "--max-evals", "8"]
+TINY += ["--set", "problem.settle_s=0.2"]
+
+
+@pytest.fixture(scope="module")
+def local_ray() -> Iterator[None]:
+    # Workers import talos_sts from where this process does (a worktree's src, say).
+    src = str(Path(talos_sts.__file__).resolve().parents[1])
+    path = os.pathsep.join([src, *filter(None, [os.environ.get("PYTHONPATH")])])
+    ray.init(
+        num_cpus=2,
+        include_dashboard=False,
+        log_to_driver=False,
+        runtime_env={"env_vars": {"PYTHONPATH": path}},
+    )
+    yield
+    ray.shutdown()
+
+
+def _rows(out: Path) -> list[dict[str, str]]:
+    with open(out / "sweep.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.fixture(scope="module")
+def two_cells(local_ray: None, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("sweep") / "seats"
+    argv = [*TINY, "--grid", "scene.seat_height=0.32,0.40", "--set", "solver.popsize=4"]
+    assert main([*argv, "--out", str(out)]) == 0
+    return out
+
+
+def test_a_two_cell_grid_writes_the_table_the_json_and_each_run(two_cells: Path) -> None:
+    rows = _rows(two_cells)
+    assert [r["scene.seat_height"] for r in rows] == ["0.32", "0.40"]
+    for r in rows:
+        assert r["status"] == "done" and r["reused"] == "false" and r["error"] == ""
+        assert float(r["J"]) > 0 and int(r["nfev"]) <= 8 and r["stood"] in ("true", "false")
+        assert r["robust_replays"] == "10" and float(r["peak_left_N"]) >= 0
+        assert float(r["impulse_right_Ns"]) >= 0 and float(r["wall_time_s"]) > 0
+        assert r["over_capacity"] == ""  # no capacity key and no peak_force_limit
+        run = two_cells / r["run_dir"]
+        for name in ("result.json", "force_profile.csv", "sensors.npz", "convergence.png"):
+            assert (run / name).stat().st_size > 0, name
+        result = json.loads((run / "result.json").read_text())
+        assert result["scene"]["seat_height"] == float(r["scene.seat_height"])
+        assert result["result"]["fun"] == pytest.approx(float(r["J"]), rel=1e-5)
+    info = json.loads((two_cells / "sweep.json").read_text())
+    assert info["engine"] == "ray" and info["ray_version"] == ray.__version__
+    assert info["cpus"] == 2 and len(info["nodes"]) == 1
+    assert info["config"]["grid"] == {"scene.seat_height": ["0.32", "0.40"]}
+    assert info["counts"] == {"cells": 2, "done": 2, "reused": 0, "failed": 0, "not_run": 0}
+    assert (two_cells / "sweep.png").stat().st_size > 0
+    assert "sweep.csv" in (two_cells / "index.html").read_text()
+
+
+def test_the_same_command_again_reuses_every_cell(two_cells: Path) -> None:
+    before = {r["run_dir"]: r for r in _rows(two_cells)}
+    mtimes = {d: (two_cells / d / "result.json").stat().st_mtime_ns for d in before}
+    argv = [*TINY, "--grid", "scene.seat_height=0.32,0.40", "--set", "solver.popsize=4"]
+    assert main([*argv, "--out", str(two_cells)]) == 0
+    rows = _rows(two_cells)
+    assert len(rows) == 2 and all(r["reused"] == "true" for r in rows)
+    for r in rows:
+        assert r["J"] == before[r["run_dir"]]["J"]
+        assert (two_cells / r["run_dir"] / "result.json").stat().st_mtime_ns == mtimes[r["run_dir"]]
+    assert json.loads((two_cells / "sweep.json").read_text())["counts"]["reused"] == 2
+
+
+def test_a_cell_that_raises_is_recorded_as_failed_and_the_other_finishes(
+    local_ray: None, tmp_path: Path
+) -> None:
+    # A first CMA-ES generation of 12 (+ x0) does not fit --max-evals 8: minimize raises.
+    out = tmp_path / "pop"
+    argv = [*TINY, "--grid", "solver.popsize=4,12", "--out", str(out)]
+    assert main(argv) == 1  # a failed cell: exit 1, the table still written
+    ok, bad = _rows(out)
+    assert (ok["solver.popsize"], ok["status"], ok["error"]) == ("4", "done", "")
+    assert float(ok["J"]) > 0
+    assert bad["status"] == "failed" and "ConfigError" in bad["error"]
+    assert "max_evals=8 is smaller" in bad["error"] and bad["J"] == ""
+    assert json.loads((out / "sweep.json").read_text())["counts"]["failed"] == 1
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--grid", "scene.seat_hight=0.3,0.4"], "unknown SceneConfig field(s) seat_hight"),
+        (["--grid", "scene.seat_height=0.3,high"], "seat_height must be a number"),
+        (["--grid", "scene.seat_height="], "empty value list"),
+        (["--grid", "scene.seat_height=0.3,,0.4"], "empty value"),
+        (["--grid", "seat_height=0.3"], "SECTION.FIELD=V1,V2"),
+        (["--grid", "solver.pop_size=4,8"], "pop_size"),  # CMA-ES calls it popsize
+        (["--grid", "scene.seat_height=0.3,0.9"], "outside 0.2..0.6"),
+        (["--seeds", "0,x"], "--seeds"),
+        (["--address", "127.0.0.1:1"], "cannot reach the Ray head at 127.0.0.1:1"),
+        (["--address", "nohostport"], "HOST:PORT"),
+    ],
+)
+def test_bad_input_is_a_clear_error_before_any_task(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], extra: list[str], message: str
+) -> None:
+    out = tmp_path / "bad"
+    grid = [] if "--grid" in extra else ["--grid", "scene.seat_height=0.32"]
+    assert main([*TINY, *grid, *extra, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "talos-sts sweep: error:" in err and message in err
+    assert not out.exists()  # nothing ran, nothing written
+
+
+def test_grid_values_split_on_top_level_commas_only() -> None:
+    assert split_values("0.3, 0.4") == ["0.3", "0.4"]
+    assert split_values("[0.9, 1.1],[1.0]") == ["[0.9, 1.1]", "[1.0]"]
+    assert split_values("'a,b',c") == ["'a,b'", "c"]
+    assert [_parse_value(v) for v in split_values("[0.9, 1.1],[1.0]")] == [[0.9, 1.1], [1.0]]
+    grid = parse_grid(["problem.pull_scales=[0.9, 1.1],[1.0]"], ("scene", "problem", "solver"))
+    assert grid == {"problem.pull_scales": ["[0.9, 1.1]", "[1.0]"]}
+    with pytest.raises(ConfigError, match="given twice"):
+        parse_grid(["scene.seat_height=0.3", "scene.seat_height=0.4"], ("scene",))
+    check_address(None)
+    check_address("auto")
