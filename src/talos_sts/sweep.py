@@ -65,6 +65,7 @@ RESULT_COLUMNS = (
     "impulse_right_Ns",
     "over_capacity",
     "wall_time_s",
+    "cpu_time_s",
     "run_dir",
     "reused",
     "error",
@@ -363,7 +364,7 @@ def run_cell(cell: Cell, out_dir: str, token: str) -> dict[str, Any]:
     returns the files for the driver to write."""
     from talos_sts.runs import run_optimization
 
-    t0 = time.monotonic()
+    t0, cpu0 = time.monotonic(), time.process_time()
     target = Path(out_dir) / cell.run_dir
     token_file = target / ".driver-token"
     shared = token_file.is_file() and token_file.read_text() == token
@@ -393,6 +394,7 @@ def run_cell(cell: Cell, out_dir: str, token: str) -> dict[str, Any]:
             "motion": cell.motion,
             "max_evals": cell.max_evals,
             "wall_time_s": time.monotonic() - t0,
+            "cpu_time_s": time.process_time() - cpu0,  # this process, rollout threads included
             "rollout_threads": nthread,
             "host": socket.gethostname(),
             "pid": os.getpid(),
@@ -484,6 +486,7 @@ def result_row(out: Path, cell: Cell, meta: dict[str, Any], reused: bool) -> dic
         "impulse_right_Ns": imp.get("right"),
         "over_capacity": over_capacity(data),
         "wall_time_s": meta.get("wall_time_s"),
+        "cpu_time_s": meta.get("cpu_time_s"),
         "reused": reused,
         "error": "",
     }
@@ -569,7 +572,7 @@ def plot_sweep(rows: list[dict[str, Any]], grid: dict[str, list[str]], path: Pat
         ax.set_xticks(list(xpos.values()), list(xpos))
     ax.set_xlabel(f"{xkey}{' [m]' if xkey == SEAT_FIELD else ''}")
     ax.set_ylabel("peak pull per hand [N]")
-    ax.set_title("Pull the helper needs to give")
+    ax.set_title("Peak of the best pull found in each cell")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     fig.tight_layout()
@@ -784,11 +787,16 @@ def run_sweep(
 
 def summary_lines(outcome: SweepOutcome, out: Path) -> list[str]:
     rows = outcome.rows
-    walls = [float(r["wall_time_s"]) for r in rows if r["status"] == "done" and not r["reused"]]
+    fresh = [r for r in rows if r["status"] == "done" and not r["reused"]]
+    per_cell = ""
+    if fresh:
+        wall = sum(float(r["wall_time_s"]) for r in fresh) / len(fresh)
+        cpu = sum(float(r["cpu_time_s"] or 0.0) for r in fresh) / len(fresh)
+        per_cell = f"; per computed cell {wall:.1f} s wall, {cpu:.1f} s CPU"
     lines = [
         f"{outcome.count('done')} of {len(rows)} cells done "
         f"({sum(bool(r['reused']) for r in rows)} reused), {outcome.count('failed')} failed"
-        + (f"; {sum(walls) / len(walls):.1f} s per computed cell" if walls else "")
+        + per_cell
     ]
     for r in rows:
         if r["status"] == "failed":
