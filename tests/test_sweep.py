@@ -103,6 +103,30 @@ def test_a_cell_that_raises_is_recorded_as_failed_and_the_other_finishes(
     assert json.loads((out / "sweep.json").read_text())["counts"]["failed"] == 1
 
 
+def test_an_interrupt_keeps_the_finished_cells_and_marks_the_others_not_run(
+    local_ray: None, tmp_path: Path
+) -> None:
+    from talos_sts.cli import build_parser
+    from talos_sts.sweep import plan_sweep, run_sweep
+
+    out = tmp_path / "stop"
+    argv = [*TINY, "--grid", "scene.seat_height=0.32,0.36", "--set", "solver.popsize=4"]
+    plan = plan_sweep(build_parser().parse_args([*argv, "--out", str(out)]))
+
+    def ctrl_c(row: dict[str, object]) -> None:  # Ctrl-C as the first cell finishes
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(plan, out, on_row=ctrl_c)
+    rows = _rows(out)
+    assert sorted(r["status"] for r in rows) == ["done", "not run"]
+    (done,) = [r for r in rows if r["status"] == "done"]
+    assert (out / done["run_dir"] / "cell.json").is_file() and float(done["J"]) > 0
+    info = json.loads((out / "sweep.json").read_text())
+    assert info["interrupted"] is True and info["counts"]["done"] == 1
+    assert info["counts"]["not_run"] == 1
+
+
 @pytest.mark.parametrize(
     ("extra", "message"),
     [

@@ -688,10 +688,13 @@ def run_sweep(
     todo: list[Cell] = []
     for cell in plan.cells:
         meta = finished_meta(out, cell)
-        if meta is None:
-            todo.append(cell)
-        else:
-            outcome.rows[cell.index].update(result_row(out, cell, meta, reused=True))
+        try:
+            if meta is not None:
+                outcome.rows[cell.index].update(result_row(out, cell, meta, reused=True))
+                continue
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            log.warning("%s: unreadable result.json (%s); computing it again", cell.run_dir, exc)
+        todo.append(cell)
     # Starting Ray takes 5-15 s; with every cell reused there is nothing to give it.
     started = connect(address) if todo or ray.is_initialized() else False
     try:
@@ -722,7 +725,9 @@ def run_sweep(
                     "done": outcome.count("done"),
                     "reused": sum(bool(r["reused"]) for r in outcome.rows),
                     "failed": outcome.count("failed"),
-                    "not_run": sum(r["status"] in ("pending", "running") for r in outcome.rows),
+                    "not_run": sum(
+                        r["status"] in ("pending", "running", "not run") for r in outcome.rows
+                    ),
                 },
             )
             _atomic_write(out / "sweep.json", json.dumps(info, indent=2, default=str))
@@ -742,8 +747,8 @@ def run_sweep(
         progress = Progress(len(plan.cells), stream)
         computed = 0
         progress.update(outcome, computed, len(todo))
+        pending = list(refs)
         try:
-            pending = list(refs)
             while pending:
                 ready, pending = ray.wait(pending, num_returns=1, timeout=1.0)
                 for ref in ready:
@@ -760,7 +765,11 @@ def run_sweep(
                             for name, data in res["files"].items():
                                 _atomic_write(folder / name, data)
                             _atomic_write(folder / "cell.json", json.dumps(res["meta"], indent=2))
-                        row.update(result_row(out, cell, res["meta"], reused=False))
+                        try:
+                            row.update(result_row(out, cell, res["meta"], reused=False))
+                        except (OSError, ValueError, KeyError, TypeError) as exc:
+                            row.update(status="failed", error=f"unreadable result.json: {exc}")
+                    (out / cell.run_dir / ".driver-token").unlink(missing_ok=True)
                     computed += 1
                     write()
                     if on_row is not None:
