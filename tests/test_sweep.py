@@ -164,3 +164,30 @@ def test_grid_values_split_on_top_level_commas_only() -> None:
         parse_grid(["scene.seat_height=0.3", "scene.seat_height=0.4"], ("scene",))
     check_address(None)
     check_address("auto")
+
+
+def test_over_capacity_reads_the_run_or_compares_the_peak_with_the_limit() -> None:
+    from talos_sts.sweep import over_capacity
+
+    peak = {"peak_force_N": {"left": 120.0, "right": 90.0}}
+    assert (
+        over_capacity({**peak, "over_capacity": False, "problem": {"peak_force_limit": 1}}) is False
+    )
+    assert over_capacity({**peak, "capacity": {"over_capacity": True}}) is True
+    assert over_capacity({**peak, "problem": {"peak_force_limit": 100.0}}) is True
+    assert over_capacity({**peak, "problem": {"peak_force_limit": 150.0}}) is False
+    assert over_capacity({**peak, "problem": {"peak_force_limit": None}}) is None
+
+
+def test_the_sweep_help_examples_plan_valid_cells(capsys: pytest.CaptureFixture[str]) -> None:
+    import shlex
+
+    from talos_sts.cli import build_parser
+    from talos_sts.sweep import plan_sweep
+
+    with pytest.raises(SystemExit):
+        main(["sweep", "--help"])
+    text = capsys.readouterr().out.split("examples:", 1)[1].replace("\\\n", " ")
+    examples = [line.strip() for line in text.splitlines() if line.strip()]
+    cells = [len(plan_sweep(build_parser().parse_args(shlex.split(e)[1:])).cells) for e in examples]
+    assert cells == [3, 8, 3]
