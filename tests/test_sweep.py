@@ -29,6 +29,7 @@ def local_ray() -> Iterator[None]:
     src = str(Path(talos_sts.__file__).resolve().parents[1])
     path = os.pathsep.join([src, *filter(None, [os.environ.get("PYTHONPATH")])])
     ray.init(
+        address="local",  # a new Ray even if a 'ray start' cluster runs on this machine
         num_cpus=2,
         include_dashboard=False,
         log_to_driver=False,

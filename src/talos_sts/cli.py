@@ -172,7 +172,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         metavar="auto|HOST:PORT",
         help="join a running Ray cluster (auto: the one 'ray start' runs here); "
-        "default: start a local Ray on every core",
+        "default: $RAY_ADDRESS if set, else a new local Ray on every core",
     )
     p.add_argument(
         "--cpus-per-task",

@@ -268,7 +268,7 @@ def plan_sweep(args: argparse.Namespace) -> SweepPlan:
 def check_address(address: str | None, timeout_s: float = 5.0) -> None:
     """``auto`` or ``HOST:PORT``, and for the latter a TCP connection that opens: Ray itself
     waits a minute or more before it gives up on an unreachable head."""
-    if address is None or address == "auto":
+    if address in (None, "auto", "local"):
         return
     host, sep, port = address.rpartition(":")
     if address.startswith("ray://"):
@@ -287,10 +287,17 @@ def check_address(address: str | None, timeout_s: float = 5.0) -> None:
         ) from None
 
 
-def connect(address: str | None) -> bool:
+def resolve_address(address: str | None) -> str:
+    """``--address``, else ``RAY_ADDRESS`` (as ``ray job submit`` sets it), else ``local``: a
+    new local Ray, not whatever cluster a ``ray start`` left running on this machine (which
+    plain ``ray.init()`` would join)."""
+    return address or os.environ.get("RAY_ADDRESS") or "local"
+
+
+def connect(address: str) -> bool:
     """Join the cluster at ``address`` (``auto``: the one ``ray start`` runs on this machine),
-    or start a local Ray with every core; reuse an already initialised Ray. Returns whether
-    this call started it (then :func:`disconnect` shuts it down)."""
+    or with ``local`` start a local Ray on every core; reuse an already initialised Ray.
+    Returns whether this call started Ray (the caller then shuts it down)."""
     import ray
 
     check_address(address)
@@ -308,7 +315,7 @@ def connect(address: str | None) -> bool:
     return True
 
 
-def cluster_info(address: str | None) -> dict[str, Any]:
+def cluster_info(address: str) -> dict[str, Any]:
     import ray
 
     nodes = [
@@ -323,14 +330,14 @@ def cluster_info(address: str | None) -> dict[str, Any]:
     return {
         "engine": "ray",
         "ray_version": ray.__version__,
-        "address": address or "local",
+        "address": address,
         "gcs_address": ray.get_runtime_context().gcs_address,
         "nodes": nodes,
         "cpus": ray.cluster_resources().get("CPU", 0.0),
     }
 
 
-def _reused_info(out: Path, address: str | None) -> dict[str, Any]:
+def _reused_info(out: Path, address: str) -> dict[str, Any]:
     """sweep.json's engine fields when every cell was reused and Ray was not started: the
     nodes and CPUs of the run that computed them, where its sweep.json says."""
     import ray
@@ -342,7 +349,7 @@ def _reused_info(out: Path, address: str | None) -> dict[str, Any]:
     return {
         "engine": "ray",
         "ray_version": ray.__version__,
-        "address": address or "local",
+        "address": address,
         "ray_started": False,
         "nodes": before.get("nodes", []),
         "cpus": before.get("cpus"),
@@ -684,6 +691,7 @@ def run_sweep(
 
     from talos_sts.runs import versions
 
+    address = resolve_address(address)
     outcome = SweepOutcome([blank_row(c, "pending") for c in plan.cells])
     todo: list[Cell] = []
     for cell in plan.cells:
