@@ -154,6 +154,7 @@ class Cell:
     problem: StandUpConfig
     options: dict[str, Any]  # the solver's options as given (the key uses them with defaults)
     key: str
+    motion_file: bytes | None = None  # the motion file's content, for nodes that lack the file
 
     @property
     def run_dir(self) -> str:
@@ -220,6 +221,8 @@ def plan_sweep(args: argparse.Namespace) -> SweepPlan:
     if args.motion not in ("demo", "builtin") and not Path(args.motion).is_file():
         raise ConfigError(f"--motion {args.motion!r}: no such file (or use demo, builtin)")
     combos = list(itertools.product(*grid.values())) if grid else [()]
+    is_file = args.motion not in ("demo", "builtin")
+    motion_file = Path(args.motion).read_bytes() if is_file else None
     cells: list[Cell] = []
     for combo in combos:
         values = dict(zip(grid, combo, strict=True))
@@ -245,6 +248,7 @@ def plan_sweep(args: argparse.Namespace) -> SweepPlan:
                     problem,
                     options,
                     key,
+                    motion_file,
                 )
             )
     settings = {
@@ -378,13 +382,18 @@ def run_cell(cell: Cell, out_dir: str, token: str) -> dict[str, Any]:
     tmp = None if shared else Path(tempfile.mkdtemp(prefix="talos-sts-cell-"))
     folder = target if tmp is None else tmp
     nthread = _task_threads()
+    motion, scratch = cell.motion, None
+    if cell.motion_file is not None and not _same_file(Path(cell.motion), cell.motion_file):
+        scratch = Path(tempfile.mkdtemp(prefix="talos-sts-motion-"))
+        motion = str(scratch / Path(cell.motion).name)  # same name: the format is read from it
+        Path(motion).write_bytes(cell.motion_file)
     try:
         outcome = run_optimization(
             folder,
             cell.scene,
             cell.problem,
             cell.solver,
-            motion=cell.motion,
+            motion=motion,
             seed=cell.seed,
             max_evals=cell.max_evals,
             options=cell.options,
@@ -412,8 +421,16 @@ def run_cell(cell: Cell, out_dir: str, token: str) -> dict[str, Any]:
         files = {p.name: p.read_bytes() for p in tmp.iterdir() if p.is_file()}
         return {"meta": meta, "files": files}
     finally:
-        if tmp is not None:
-            shutil.rmtree(tmp, ignore_errors=True)
+        for d in (tmp, scratch):
+            if d is not None:
+                shutil.rmtree(d, ignore_errors=True)
+
+
+def _same_file(path: Path, content: bytes) -> bool:
+    try:
+        return path.read_bytes() == content
+    except OSError:
+        return False
 
 
 # -- files ----------------------------------------------------------------------------------
