@@ -162,7 +162,11 @@ class Cell:
         return f"runs/{self.key[:16]}"
 
     def label(self) -> str:
-        return ", ".join([*(f"{k}={v}" for k, v in self.values.items()), f"seed {self.seed}"])
+        return _label(self.values, self.seed)
+
+
+def _label(values: dict[str, str], seed: int) -> str:
+    return ", ".join([*(f"{k}={v}" for k, v in values.items()), f"seed {seed}"])
 
 
 @dataclass
@@ -236,6 +240,12 @@ def plan_sweep(args: argparse.Namespace) -> SweepPlan:
             raise ConfigError(f"{exc}{f' (grid cell {where})' if where else ''}") from None
         for seed in seeds:
             key = cell_key(scene, problem, args.solver, options, seed, args.motion, args.max_evals)
+            twin = next((c for c in cells if c.key == key), None)
+            if twin is not None:  # two tasks would write one run folder at once
+                raise ConfigError(
+                    f"grid cells {twin.label()} and {_label(values, seed)} have the same "
+                    "settings; drop one of the values"
+                )
             cells.append(
                 Cell(
                     len(cells),
