@@ -5,6 +5,7 @@
     talos-sts retarget FILE|demo [--format ...] [--markers MAP.toml] [--cycle N] --out DIR
     talos-sts optimize [--motion FILE|demo|builtin] --solver slsqp|ga|cmaes --rbf M
                        [--initial-force FORCE.csv] --out DIR
+    talos-sts sweep --grid SECTION.FIELD=V1,V2 [--seeds 0,1] [--address HOST:PORT] --out DIR
     talos-sts demo [--out DIR] [--quick] [--seed N] [--no-render]
 
 ``--config FILE`` (TOML/JSON, sections ``scene``, ``problem`` and, for ``optimize``, ``solver``)
@@ -43,6 +44,7 @@ from talos_sts.errors import ConfigError, SolverError, TalosStsError
 
 if TYPE_CHECKING:  # imported where used: they load MuJoCo (see the module docstring)
     from talos_sts.scene import SceneConfig, TalosScene
+    from talos_sts.standup import StandUpConfig
     from talos_sts.trajectory import JointTrajectory
 
 SECTIONS = ("scene", "problem", "solver")
@@ -175,6 +177,52 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--require-stand", action="store_true", help="stand-up margin as a constraint")
     p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.npz")
     p.add_argument("--out", type=Path, required=True, help="output folder")
+    _common(p)
+
+    p = sub.add_parser(
+        "sweep",
+        help="one optimisation per cell of a grid of settings, as Ray tasks (local or a cluster)",
+        description="Run one optimisation (exactly as 'optimize') per cell of the product of "
+        "the --grid values and the seeds, each cell a Ray task, locally on every core or on a "
+        "Ray cluster (--address). Finished cells are reused when the same command runs again. "
+        "Writes OUT/sweep.csv, sweep.json, sweep.png, index.html and OUT/runs/<key>/.",
+        epilog="""examples:
+  talos-sts sweep --grid scene.seat_height=0.32,0.36,0.40 --solver cmaes --out results/seats
+  talos-sts sweep --grid scene.seat_height=0.32,0.40 --grid problem.k.head=1,2 --seeds 0,1 \\
+      --solver ga --max-evals 2000 --out results/seat_head
+  talos-sts sweep --address HEAD:6379 --grid solver.pop_size=20,50,100 --solver ga \\
+      --out results/pop""",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        "--grid",
+        action="append",
+        default=[],
+        metavar="SECTION.FIELD=V1,V2,...",
+        help="values of one config field (the fields of --set), repeatable; cells = product",
+    )
+    p.add_argument("--motion", default="demo", help="as for optimize: demo, builtin or a file")
+    p.add_argument("--solver", required=True, help="slsqp, ga or cmaes")
+    p.add_argument("--rbf", type=int, default=6, metavar="M", help="number of RBF kernels")
+    p.add_argument("--max-evals", type=int, default=None, help="evaluation budget per cell")
+    p.add_argument("--seeds", default="0", help="comma-separated seeds, e.g. 0,1,2 (default 0)")
+    p.add_argument("--peak-force", type=float, default=None, help="limit per hand [N]")
+    p.add_argument("--require-stand", action="store_true", help="stand-up margin as a constraint")
+    p.add_argument(
+        "--address",
+        default=None,
+        metavar="auto|HOST:PORT",
+        help="join a running Ray cluster (auto: the one 'ray start' runs here); "
+        "default: $RAY_ADDRESS if set, else a new local Ray on every core",
+    )
+    p.add_argument(
+        "--cpus-per-task",
+        type=int,
+        default=1,
+        metavar="N",
+        help="CPUs each cell holds (its rollout threads); default 1",
+    )
+    p.add_argument("--out", type=Path, required=True, help="sweep folder")
     _common(p)
 
     p = sub.add_parser("demo", help="the paper end to end: retarget, optimise x4, figures, report")
@@ -359,32 +407,22 @@ def cmd_retarget(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_optimize(args: argparse.Namespace) -> int:
-    from talos_sts import io
+def optimize_configs(
+    args: argparse.Namespace,
+) -> tuple[SceneConfig, StandUpConfig, dict[str, Any]]:
+    """The scene, problem and solver settings of an ``optimize`` (or ``sweep``) command line,
+    every value checked before any scene is built."""
     from talos_sts.optimize import get_solver
-    from talos_sts.robustness import summary_line as robustness_line
-    from talos_sts.runs import optimize_standup, write_run
-    from talos_sts.scene import build_scene
-    from talos_sts.standup import StandUpConfig, StandUpProblem
-    from talos_sts.torques import summary_line
-    from talos_sts.trajectory import read_force_csv
+    from talos_sts.standup import StandUpConfig
 
-    io.check_output_dir(args.out)
     if args.solver not in SOLVER_NAMES:
         raise ConfigError(f"unknown solver {args.solver!r}; choose {', '.join(SOLVER_NAMES)}")
-    legacy = args.out / LEGACY_CHECKPOINT_FILE
-    if args.resume and legacy.exists() and not (args.out / CHECKPOINT_FILE).exists():
-        raise SolverError(
-            f"--resume: {legacy} is a checkpoint of an older talos-sts, a pickle, which can run "
-            "code when loaded, so it is never read; this run is not resumable from it: use a new "
-            "--out or drop --resume (and delete it)"
-        )
     scene_cfg, problem_data, solver_options = _configs(args, solver_section=True)
     # A value given both as an option and as a problem field must agree (no silent precedence).
     for option, field, value in (
         ("--rbf", "m", args.rbf),
-        ("--peak-force", "peak_force_limit", args.peak_force),
-        ("--require-stand", "require_stand", True if args.require_stand else None),
+        ("--peak-force", "peak_force_limit", getattr(args, "peak_force", None)),
+        ("--require-stand", "require_stand", True if getattr(args, "require_stand", 0) else None),
     ):
         if value is None:
             continue
@@ -396,47 +434,44 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         problem_data[field] = value
     problem_data.setdefault("m", 6)
     cfg = from_dict(StandUpConfig, problem_data)
-    # Everything else a run needs is checked before the scene is built.
-    if args.seed < 0:
+    if getattr(args, "seed", 0) < 0:
         raise ConfigError(f"--seed must be an integer >= 0; got {args.seed}")
     if args.max_evals is not None and args.max_evals < 1:
         raise ConfigError(f"--max-evals must be an integer >= 1; got {args.max_evals}")
     get_solver(args.solver).Options.from_mapping(solver_options)
-    initial = read_force_csv(args.initial_force) if args.initial_force else None
-    scene = build_scene(scene_cfg)
-    traj = load_motion_trajectory(args.motion, scene)
-    problem = StandUpProblem(scene, traj, cfg)
-    if initial is not None:
-        problem.x0, rms = problem.fit_weights(initial)
-        print(
-            f"initial guess: RBF fit of {args.initial_force} (RMS error {rms:.1f} N), "
-            f"weights {', '.join(f'{w:.0f}' for w in problem.x0)} N",
-            file=sys.stderr,
+    return scene_cfg, cfg, solver_options
+
+
+def cmd_optimize(args: argparse.Namespace) -> int:
+    from talos_sts import io
+    from talos_sts.robustness import summary_line as robustness_line
+    from talos_sts.runs import run_optimization
+    from talos_sts.torques import summary_line
+
+    io.check_output_dir(args.out)
+    legacy = args.out / LEGACY_CHECKPOINT_FILE
+    if args.resume and legacy.exists() and not (args.out / CHECKPOINT_FILE).exists():
+        raise SolverError(
+            f"--resume: {legacy} is a checkpoint of an older talos-sts, a pickle, which can run "
+            "code when loaded, so it is never read; this run is not resumable from it: use a new "
+            "--out or drop --resume (and delete it)"
         )
+    scene_cfg, cfg, solver_options = optimize_configs(args)
     out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
-    if args.resume and not (out / CHECKPOINT_FILE).is_file():
-        print(f"--resume: no {out / CHECKPOINT_FILE} yet; starting afresh", file=sys.stderr)
-    print(
-        f"optimising the pull with {args.solver}, m = {cfg.m}, seed {args.seed} "
-        f"({traj.source}, {traj.duration:.2f} s)",
-        file=sys.stderr,
-    )
-    outcome = optimize_standup(
-        scene,
-        traj,
+    outcome = run_optimization(
+        out,
+        scene_cfg,
         cfg,
         args.solver,
+        motion=args.motion,
         seed=args.seed,
         max_evals=args.max_evals,
         options=solver_options,
-        checkpoint=out / CHECKPOINT_FILE if args.solver != "slsqp" else None,
+        initial_force=args.initial_force,
         resume=args.resume,
         callback=_progress(),
-        problem=problem,
+        note=lambda msg: print(msg, file=sys.stderr),
     )
-    print(file=sys.stderr)
-    write_run(outcome, out)
     r, v = outcome.result, outcome.verdict
     left, right = outcome.peak_force()
     print(
@@ -458,6 +493,26 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     if outcome.interrupted:
         raise KeyboardInterrupt
     return 0
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from talos_sts.sweep import plan_sweep, run_sweep, summary_lines
+
+    plan = plan_sweep(args)  # every cell's settings checked before Ray starts
+    print(
+        f"sweep: {len(plan.cells)} cells ({len(plan.cells) // len(plan.seeds)} settings x "
+        f"{len(plan.seeds)} seeds), {args.solver}, m = {plan.cells[0].problem.m}",
+        file=sys.stderr,
+    )
+    outcome = run_sweep(
+        plan,
+        args.out,
+        address=args.address,
+        cpus_per_task=args.cpus_per_task,
+        command=["talos-sts", *sys.argv[1:]],
+    )
+    print("\n".join(summary_lines(outcome, args.out)))
+    return 0 if outcome.count("failed") == 0 else 1
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
@@ -498,6 +553,7 @@ COMMANDS = {
     "simulate": cmd_simulate,
     "retarget": cmd_retarget,
     "optimize": cmd_optimize,
+    "sweep": cmd_sweep,
     "demo": cmd_demo,
 }
 
