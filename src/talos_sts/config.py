@@ -24,6 +24,10 @@ unless marked open ``(``) are::
                    deg, timestep [1e-4, 0.01] s, friction [0.05, 5], hand_force_max (0, 2000] N,
                    armature [0, 10] kg m^2, gains: one (group, kp, kv) per group with
                    kp (0, 1e5] N m/rad and kv [0, 1e4] N m s/rad
+    BalanceConfig  (scene.balance) mode off|com, chunk_steps [1, 100] steps (integer),
+                   ankle_gain [0, 10] rad/m, ankle_max_deg [0, 20] deg, hip_gain [0, 30]
+                   rad/m, hip_deadband_m [0, 0.3] m, hip_max_deg [0, 45] deg,
+                   support_margin_m [0, 0.1] m
     StandUpConfig  m [1, 100] (integer), lower [0, 5000] N, upper (0, 5000] N, x0 [0, 5000] N,
                    settle_s [0, 10] s, cost_dt [1e-3, 0.1] s, peak_force_limit (0, 5000] N or
                    none, pull_scales 1..10 factors in (0, 5], pull_shifts_s 1..10 shifts in
@@ -181,6 +185,16 @@ RANGES: dict[str, dict[str, Rule]] = {
         "hand_force_max": Range(0.0, 2000.0, "N", lo_open=True),
         "gains": Gains(_KP, _KV),
         "armature": Range(0.0, 10.0, "kg m^2"),
+        "balance": Nested("BalanceConfig"),
+    },
+    "BalanceConfig": {
+        "chunk_steps": Range(1, 100, "steps", integer=True),
+        "ankle_gain": Range(0.0, 10.0, "rad/m"),
+        "ankle_max_deg": Range(0.0, 20.0, "deg"),
+        "hip_gain": Range(0.0, 30.0, "rad/m"),
+        "hip_deadband_m": Range(0.0, 0.3, "m"),
+        "hip_max_deg": Range(0.0, 45.0, "deg"),
+        "support_margin_m": Range(0.0, 0.1, "m"),
     },
     "StandUpConfig": {
         "m": Range(1, 100, integer=True, label="StandUpConfig.m: the RBF count m"),

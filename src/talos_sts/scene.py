@@ -40,6 +40,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from talos_sts.balance import BalanceConfig
 from talos_sts.config import check_fields
 from talos_sts.errors import ConfigError, ModelError
 from talos_sts.helper import PULL_DIRECTIONS, HelperConfig, PullPlan, plan_pull
@@ -123,6 +124,9 @@ class SceneConfig:
     armature: float = 0.05  # [kg m^2] reflected rotor inertia on every joint, for stiff servos
     pull_direction: str = "helper"
     helper: HelperConfig = field(default_factory=HelperConfig)
+    # TALOS's own balance (talos_sts.balance): "off" is open loop, "com" corrects the ankle
+    # and hip targets from the measured centre of mass once the feet bear the weight.
+    balance: BalanceConfig = field(default_factory=BalanceConfig)
 
     def __post_init__(self) -> None:
         check_fields(self)  # finite and within talos_sts.config.RANGES["SceneConfig"]
@@ -764,6 +768,7 @@ def _add_sensors(spec: mujoco.MjSpec, helper: bool) -> list[str]:
         ("base_pos", S.mjSENS_FRAMEPOS, OBJ.mjOBJ_SITE, "base"),
         ("base_quat", S.mjSENS_FRAMEQUAT, OBJ.mjOBJ_SITE, "base"),
         ("com_pos", S.mjSENS_SUBTREECOM, OBJ.mjOBJ_BODY, "base_link"),
+        ("com_vel", S.mjSENS_SUBTREELINVEL, OBJ.mjOBJ_BODY, "base_link"),
         ("seat_touch", S.mjSENS_TOUCH, OBJ.mjOBJ_SITE, "seat_top"),
     ]
     if helper:

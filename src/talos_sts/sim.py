@@ -6,6 +6,16 @@ mocap body (its orientation is the pull's direction), planned from the targets
 (:meth:`TalosScene.pull_plan`). ``mujoco.rollout`` runs a whole batch of candidate
 pulls in C threads with no Python per step; the serial path is the same physics stepped from
 Python, kept as the reference the batched path is tested against.
+
+With TALOS's own balance on (``scene.balance.mode = "com"``, :mod:`talos_sts.balance`) the
+joint targets are corrected from the measured centre of mass: the batch is rolled forward in
+chunks of ``chunk_steps`` steps, each chunk one ``mujoco.rollout`` call in C threads (the
+persistent pool), and between chunks the correction of every rollout is computed in NumPy from
+the chunk's last sensor row and held over the next chunk. Each chunk starts from the previous
+chunk's full physics state with the solver's warm start cleared (``mujoco.rollout`` takes no
+warm start from its own output); the serial reference does the same, so both agree. Every
+caller of :meth:`Simulator.rollout` (the stand-up problem, the robustness replays, the CLI) gets
+the controller with the scene.
 """
 
 from __future__ import annotations
@@ -19,6 +29,7 @@ import mujoco.rollout
 import numpy as np
 from numpy.typing import NDArray
 
+from talos_sts.balance import BalanceController, planned_com_x
 from talos_sts.errors import SimulationError, TrajectoryError
 from talos_sts.io import route_mujoco_warnings
 from talos_sts.scene import TalosScene
@@ -91,6 +102,20 @@ class Simulator:
         self._scratch = mujoco.MjData(self.model)
         self._has_soles = scene.config.collision == "primitives"
         self._mocap_cache: tuple[bytes, NDArray[np.float64]] | None = None
+        balance = scene.config.balance
+        self.balance = BalanceController.of(scene, balance) if balance.on else None
+        self._ref_cache: tuple[bytes, NDArray[np.float64]] | None = None
+
+    def com_reference(self, joint_targets: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The plan's CoM x [m] relative to the soles' middle at the first step of every chunk
+        of the balance controller (n_chunks,); cached for the last targets, as the mocap."""
+        assert self.balance is not None
+        targets = np.ascontiguousarray(joint_targets, dtype=float)
+        key = targets.tobytes()
+        if self._ref_cache is None or self._ref_cache[0] != key:
+            rows = targets[:: self.balance.config.chunk_steps]
+            self._ref_cache = (key, planned_com_x(self.scene, rows))
+        return self._ref_cache[1]
 
     def helper_mocap(self, joint_targets: NDArray[np.float64]) -> NDArray[np.float64] | None:
         """The helper's mocap pose per step (T, 7) for these targets, or None without a helper.
@@ -174,6 +199,8 @@ class Simulator:
         state0 = self.initial_state() if initial_state is None else initial_state
         n = ctrl.shape[0]
         full, spec = self._with_mocap(ctrl, joint_targets)
+        if self.balance is not None:
+            return self._rollout_balanced(full, spec, state0, joint_targets)
         state, sens = self._pool.rollout(
             self.model,
             self._datas,
@@ -182,6 +209,40 @@ class Simulator:
             control_spec=spec,
         )
         return self._result(state, sens, ctrl)
+
+    def _rollout_balanced(
+        self,
+        full: NDArray[np.float64],
+        spec: mujoco.mjtState,
+        state0: NDArray[np.float64],
+        joint_targets: NDArray[np.float64],
+    ) -> RolloutResult:
+        """Chunked rollouts with the balance controller (see the module docstring)."""
+        assert self.balance is not None
+        ctl = self.balance
+        L = ctl.config.chunk_steps
+        n, t, _ = full.shape
+        ref = self.com_reference(joint_targets)
+        applied = full.copy()
+        cols = ctl.columns
+        state = np.empty((n, t, self._nstate))
+        sens = np.empty((n, t, self.model.nsensordata))
+        x0 = np.broadcast_to(state0, (n, state0.size)).copy()
+        for c, k0 in enumerate(range(0, t, L)):
+            k1 = min(k0 + L, t)
+            if c:
+                applied[:, k0:k1, cols] += ctl.correction(sens[:, k0 - 1], float(ref[c]))[:, None]
+            st, sd = self._pool.rollout(
+                self.model,
+                self._datas,
+                x0,
+                np.ascontiguousarray(applied[:, k0:k1]),
+                control_spec=spec,
+            )
+            state[:, k0:k1] = st
+            sens[:, k0:k1] = sd
+            x0 = np.ascontiguousarray(st[:, -1])
+        return self._result(state, sens, applied[:, :, : self.scene.nu])
 
     def rollout_serial(
         self,
@@ -197,15 +258,26 @@ class Simulator:
         state = np.empty((n, t, self._nstate))
         sens = np.empty((n, t, self.model.nsensordata))
         d = mujoco.MjData(self.model)
+        ctl = self.balance
+        # Open loop: one chunk. With the controller: its chunks, each started as rollout does.
+        L = t if ctl is None else ctl.config.chunk_steps
+        ref = None if ctl is None else self.com_reference(joint_targets)
+        full = full.copy()
         for i in range(n):
-            mujoco.mj_resetData(self.model, d)
-            mujoco.mj_setState(self.model, d, state0, STATE_SPEC)
-            for k in range(t):
-                mujoco.mj_setState(self.model, d, full[i, k], spec)
-                mujoco.mj_step(self.model, d)
-                mujoco.mj_getState(self.model, d, state[i, k], STATE_SPEC)
-                sens[i, k] = d.sensordata
-        return self._result(state, sens, ctrl)
+            x0 = state0
+            for c, k0 in enumerate(range(0, t, L)):
+                mujoco.mj_resetData(self.model, d)
+                mujoco.mj_setState(self.model, d, x0, STATE_SPEC)
+                if ctl is not None and ref is not None and c:
+                    corr = ctl.correction(sens[i : i + 1, k0 - 1], float(ref[c]))[0]
+                    full[i, k0 : k0 + L, ctl.columns] += corr
+                for k in range(k0, min(k0 + L, t)):
+                    mujoco.mj_setState(self.model, d, full[i, k], spec)
+                    mujoco.mj_step(self.model, d)
+                    mujoco.mj_getState(self.model, d, state[i, k], STATE_SPEC)
+                    sens[i, k] = d.sensordata
+                x0 = state[i, k]
+        return self._result(state, sens, full[:, :, : self.scene.nu])
 
     def other_floor_contacts(self, qpos: NDArray[np.float64]) -> NDArray[np.bool_]:
         """For configurations (K, nq): does any robot geom but a sole touch the floor? (K,)

@@ -1,0 +1,194 @@
+"""TALOS's own balance: corrections of the joint targets from the measured centre of mass.
+
+Open loop, TALOS's position servos track the retargeted demonstration whatever the body does,
+and the centre of mass (CoM) is very sensitive: the plan and the dynamics part ways and TALOS
+falls, forward or back. ``mode = "com"`` closes a loop around the plan, as a humanoid's own
+balance controller would, in the sagittal plane:
+
+* the error. ``e`` [m] is the measured CoM's x relative to the middle of the two soles, minus
+  the reference: the plan's own CoM (the targets' feet-fixed kinematics, the same frame) clipped
+  into the support polygon (the soles, less ``support_margin_m`` at heel and toe). With the CoM
+  velocity ``v`` [m/s] it gives the capture point error of the linear inverted pendulum,
+  ``xi = e + v / omega`` with ``omega = sqrt(g / z_com)`` [1/s] (``z_com`` measured): where the
+  centre of pressure must go for the CoM to come to rest over the reference.
+* the ankle strategy. Both ankle pitch targets turn by ``-ankle_gain * xi`` [rad] (in the
+  direction that carries the CoM back toward the reference), clipped to ``ankle_max_deg``.
+* the hip strategy. For the part of ``xi`` beyond ``hip_deadband_m``, where the ankles alone
+  (the centre of pressure can go no further than the toe or heel) cannot stop the fall, both hip
+  pitch targets turn by ``-hip_gain * (xi beyond the deadband)`` [rad] (trunk back for a forward
+  fall, forward for a backward one), clipped to ``hip_max_deg``.
+* when. Only once the feet bear the weight: the correction is scaled by
+  ``clip((feet share - 0.5) / 0.3, 0, 1)``, where the feet's share is their normal force over
+  that of feet and seat, and it is zero while the feet carry under 20 % of TALOS's weight (in
+  the air, fallen). Seated, the feet are unloaded and a correction would only turn them.
+
+Gains (defaults, and why). Kinematically an ankle turn of ``dq`` [rad] moves the CoM by about
+``l dq`` with ``l`` = 0.6-0.9 m the CoM's height above the ankles, so ``ankle_gain`` = 1 rad/m
+moves the target posture's CoM by 0.6-0.9 of the error (not more: no overshoot from the servo's
+own lag); with stiff servos (3000 N m/rad) 1 rad/m asks ~ 6000 N m per rad, i.e. the centre of
+pressure moves by ~ 6.5 m per rad, so ~ 0.06 rad already puts it at the toe. ``ankle_max_deg`` =
+6 deg keeps the ankles within what the soles can transmit (a larger turn only tips the foot).
+The hip strategy moves the trunk (about half of the mass, its CoM 0.3-0.4 m above the hips),
+so a hip turn moves the CoM by ~ 0.15-0.2 m/rad: ``hip_gain`` = 3 rad/m corrects about half of
+the excess per update; ``hip_deadband_m`` = 0.04 m is about where the ankle correction
+saturates; ``hip_max_deg`` = 15 deg stays inside the hip's range and torque about any posture of
+the rise. ``chunk_steps`` = 10 (20 ms at the 2 ms timestep) is the update period: 50 Hz, well
+above the pendulum's ``omega`` ~ 3.3 1/s, and long enough that the chunked rollouts keep
+nearly the open-loop speed (README, Balance).
+
+In the simulation the loop runs in chunks (:class:`talos_sts.sim.Simulator`): the batch is
+rolled forward ``chunk_steps`` steps in C threads, the correction of every rollout is computed
+here in NumPy from the chunk's last sensor row, and it is held over the next chunk.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from talos_sts.config import check_fields
+from talos_sts.errors import ConfigError
+from talos_sts.kinematics import SIDES, feet_fixed_qpos
+
+if TYPE_CHECKING:
+    from talos_sts.scene import TalosScene
+
+BALANCE_MODES = ("off", "com")
+SOLE_HALF_LENGTH = 0.1105  # [m] of the sole boxes (scene primitives)
+GRAVITY = 9.81  # [m/s^2]
+# The feet's share of the weight (feet / (feet + seat)) over which the correction ramps in.
+ENGAGE_SHARE = (0.5, 0.8)
+MIN_FOOT_LOAD = 0.2  # of TALOS's weight: below it the feet are not a base (in the air, fallen)
+
+
+@dataclass(frozen=True)
+class BalanceConfig:
+    """TALOS's own balance controller (see the module docstring). Gains in rad per m of
+    capture-point error, angles in degrees, the update period in simulation steps.
+
+    ``mode``: ``"off"`` (open loop: the servos follow the demonstration's targets, the paper's
+    setting) or ``"com"`` (ankle and hip corrections from the measured centre of mass).
+    Every numeric field's valid range is in :data:`talos_sts.config.RANGES`.
+    """
+
+    mode: str = "off"
+    chunk_steps: int = 10
+    ankle_gain: float = 1.0
+    ankle_max_deg: float = 6.0
+    hip_gain: float = 3.0
+    hip_deadband_m: float = 0.04
+    hip_max_deg: float = 15.0
+    support_margin_m: float = 0.03
+
+    def __post_init__(self) -> None:
+        check_fields(self)  # finite and within talos_sts.config.RANGES["BalanceConfig"]
+        if self.mode not in BALANCE_MODES:
+            raise ConfigError(
+                f"unknown scene.balance.mode {self.mode!r}; choose {', '.join(BALANCE_MODES)}"
+            )
+
+    @property
+    def on(self) -> bool:
+        return self.mode != "off"
+
+
+@dataclass(frozen=True)
+class BalanceController:
+    """The controller of one compiled scene: indices, signs and the robot's weight.
+
+    ``ankle_sign``/``hip_sign``: the sign of d(CoM x)/d(joint) with the feet fixed, measured on
+    the standing pose, so a correction ``-sign * u`` moves the CoM back by ``u``'s sign.
+    """
+
+    config: BalanceConfig
+    ankle_idx: NDArray[np.int64]  # (2,) target columns of leg_*_5 (ankle pitch)
+    hip_idx: NDArray[np.int64]  # (2,) target columns of leg_*_3 (hip pitch)
+    ankle_sign: float
+    hip_sign: float
+    weight_N: float
+    sens: dict[str, slice]
+
+    @classmethod
+    def of(cls, scene: TalosScene, config: BalanceConfig) -> BalanceController:
+        ankle = np.array([scene.joint_index(f"leg_{s}_5_joint") for s in SIDES])
+        hip = np.array([scene.joint_index(f"leg_{s}_3_joint") for s in SIDES])
+        stand = scene.targets_of(scene.standing_qpos)
+        base = planned_com_x(scene, stand[None])[0]
+        signs = []
+        for idx in (ankle, hip):
+            t = stand.copy()
+            t[idx] += 0.01
+            signs.append(float(np.sign(planned_com_x(scene, t[None])[0] - base)))
+        if 0.0 in signs:
+            raise ConfigError("the balance controller found no CoM lever at ankles or hips")
+        names = ("com_pos", "com_vel", "seat_touch", "foot_left_pos", "foot_right_pos")
+        names += ("foot_left_touch", "foot_right_touch")
+        sens = {}
+        for n in names:
+            s = scene.sensors[n]
+            sens[n] = slice(s.start, s.start + s.dim)
+        return cls(config, ankle, hip, signs[0], signs[1], scene.robot_mass * GRAVITY, sens)
+
+    def correction(self, sensordata: NDArray[np.float64], com_ref: float) -> NDArray[np.float64]:
+        """Target corrections (N, 4) [rad] for the ankle and hip columns (ankle left, right,
+        hip left, right) from the last sensor row (N, nsensordata) of every rollout, against
+        the reference CoM x ``com_ref`` [m] relative to the soles' middle. Non-finite rows (a
+        diverged rollout) get no correction."""
+        c, s = self.config, self.sens
+        sd = sensordata
+        com = sd[:, s["com_pos"]]
+        feet_x = 0.5 * (sd[:, s["foot_left_pos"]][:, 0] + sd[:, s["foot_right_pos"]][:, 0])
+        half = SOLE_HALF_LENGTH - c.support_margin_m
+        ref = min(max(com_ref, -half), half)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            e = com[:, 0] - feet_x - ref
+            omega = np.sqrt(GRAVITY / np.maximum(com[:, 2], 0.2))
+            xi = e + sd[:, s["com_vel"]][:, 0] / omega
+            feet = sd[:, s["foot_left_touch"]][:, 0] + sd[:, s["foot_right_touch"]][:, 0]
+            seat = sd[:, s["seat_touch"]][:, 0]
+            share = feet / np.maximum(feet + seat, 1e-9)
+            lo, hi = ENGAGE_SHARE
+            gate = np.clip((share - lo) / (hi - lo), 0.0, 1.0)
+            gate = np.where(feet > MIN_FOOT_LOAD * self.weight_N, gate, 0.0)
+            ankle = np.clip(c.ankle_gain * xi, *_lim(c.ankle_max_deg)) * gate
+            beyond = xi - np.clip(xi, -c.hip_deadband_m, c.hip_deadband_m)
+            hip = np.clip(c.hip_gain * beyond, *_lim(c.hip_max_deg)) * gate
+        out = np.column_stack(
+            [
+                -self.ankle_sign * ankle,
+                -self.ankle_sign * ankle,
+                -self.hip_sign * hip,
+                -self.hip_sign * hip,
+            ]
+        )
+        return np.where(np.isfinite(out), out, 0.0)
+
+    @property
+    def columns(self) -> NDArray[np.int64]:
+        """Target columns the correction adds to, in :meth:`correction`'s order."""
+        return np.concatenate([self.ankle_idx, self.hip_idx])
+
+
+def _lim(deg: float) -> tuple[float, float]:
+    r = math.radians(deg)
+    return -r, r
+
+
+def planned_com_x(scene: TalosScene, targets: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The plan's CoM x [m] relative to the soles' middle, feet fixed, per target row (K,)."""
+    m = scene.model
+    d = mujoco.MjData(m)
+    base = m.body("base_link").id
+    soles = [m.site(f"sole_{s}").id for s in SIDES]
+    out = np.empty(len(targets))
+    for k, row in enumerate(np.asarray(targets, dtype=float)):
+        d.qpos[:] = feet_fixed_qpos(m, dict(zip(scene.joint_names, row, strict=True)), d)
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        out[k] = d.subtree_com[base][0] - np.mean([d.site_xpos[i][0] for i in soles])
+    return out
