@@ -78,12 +78,12 @@ class BalanceConfig:
 
     mode: str = "off"
     chunk_steps: int = 10
-    ankle_gain: float = 1.0
-    ankle_max_deg: float = 6.0
-    hip_gain: float = 3.0
+    ankle_gain: float = 2.0
+    ankle_max_deg: float = 10.0
+    hip_gain: float = 6.0
     hip_deadband_m: float = 0.04
-    hip_max_deg: float = 15.0
-    support_margin_m: float = 0.03
+    hip_max_deg: float = 30.0
+    support_margin_m: float = 0.10
 
     def __post_init__(self) -> None:
         check_fields(self)  # finite and within talos_sts.config.RANGES["BalanceConfig"]
@@ -126,8 +126,8 @@ class BalanceController:
             signs.append(float(np.sign(planned_com_x(scene, t[None])[0] - base)))
         if 0.0 in signs:
             raise ConfigError("the balance controller found no CoM lever at ankles or hips")
-        names = ("com_pos", "com_vel", "seat_touch", "foot_left_pos", "foot_right_pos")
-        names += ("foot_left_touch", "foot_right_touch")
+        names = ("com_pos", "com_vel", "seat_touch", *(f"foot_{s}_pos" for s in SIDES))
+        names += tuple(f"foot_{s}_touch" for s in SIDES)
         sens = {}
         for n in names:
             s = scene.sensors[n]

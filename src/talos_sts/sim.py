@@ -270,7 +270,7 @@ class Simulator:
                 mujoco.mj_setState(self.model, d, x0, STATE_SPEC)
                 if ctl is not None and ref is not None and c:
                     corr = ctl.correction(sens[i : i + 1, k0 - 1], float(ref[c]))[0]
-                    full[i, k0 : k0 + L, ctl.columns] += corr
+                    full[i][k0 : k0 + L, ctl.columns] += corr
                 for k in range(k0, min(k0 + L, t)):
                     mujoco.mj_setState(self.model, d, full[i, k], spec)
                     mujoco.mj_step(self.model, d)
