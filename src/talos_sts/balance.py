@@ -23,18 +23,24 @@ balance controller would, in the sagittal plane:
   the air, fallen). Seated, the feet are unloaded and a correction would only turn them.
 
 Gains (defaults, and why). Kinematically an ankle turn of ``dq`` [rad] moves the CoM by about
-``l dq`` with ``l`` = 0.6-0.9 m the CoM's height above the ankles, so ``ankle_gain`` = 1 rad/m
-moves the target posture's CoM by 0.6-0.9 of the error (not more: no overshoot from the servo's
-own lag); with stiff servos (3000 N m/rad) 1 rad/m asks ~ 6000 N m per rad, i.e. the centre of
-pressure moves by ~ 6.5 m per rad, so ~ 0.06 rad already puts it at the toe. ``ankle_max_deg`` =
-6 deg keeps the ankles within what the soles can transmit (a larger turn only tips the foot).
-The hip strategy moves the trunk (about half of the mass, its CoM 0.3-0.4 m above the hips),
-so a hip turn moves the CoM by ~ 0.15-0.2 m/rad: ``hip_gain`` = 3 rad/m corrects about half of
-the excess per update; ``hip_deadband_m`` = 0.04 m is about where the ankle correction
-saturates; ``hip_max_deg`` = 15 deg stays inside the hip's range and torque about any posture of
-the rise. ``chunk_steps`` = 10 (20 ms at the 2 ms timestep) is the update period: 50 Hz, well
-above the pendulum's ``omega`` ~ 3.3 1/s, and long enough that the chunked rollouts keep
-nearly the open-loop speed (README, Balance).
+``l dq``, ``l`` = 0.6-0.9 m the CoM's height above the ankles, so ``ankle_gain`` = 2 rad/m
+would move the target posture's CoM by 1.2-1.8 times the capture-point error: a firm
+correction, as the capture point already leads the CoM. ``ankle_max_deg`` = 10 deg bounds it
+(the stiff 3000 N m/rad servos turn a larger offset into torque the soles cannot transmit:
+the foot tips). The hip strategy moves the trunk (about half the mass, its CoM 0.3-0.4 m above
+the hips), ~ 0.15-0.2 m of CoM per rad: ``hip_gain`` = 6 rad/m corrects about the whole
+excess beyond ``hip_deadband_m`` = 0.04 m (about where the ankle correction saturates);
+``hip_max_deg`` = 30 deg stays inside the hip's range about any posture of the rise.
+``support_margin_m`` = 0.10 m leaves the reference within 1 cm of the soles' middle: the
+demonstration's own CoM runs to 0.09 m ahead of it (2 cm behind the toes) during the rise, too
+close to the edge to be a target. These values are the best of a small sweep on the default
+demonstration with no pull (ankle 0.5-3 rad/m, 2-12 deg; hip 4-10 rad/m, 15-40 deg; margins
+0.03-0.10 m): with them TALOS got up to standing head height, but rocked on its feet (a sole
+edge lifted 11 cm). They are a first tuning, not an optimum. ``chunk_steps`` = 10 (20 ms at
+the 2 ms timestep) is the update period: 50 Hz, well above the pendulum's ``omega`` ~ 3.3 1/s.
+Gains beyond the ranges of :data:`talos_sts.config.RANGES` are refused; within them, a gain
+that makes TALOS fall or the simulation diverge is a failed verdict (a diverged rollout is
+marked and scored as such), never a crash.
 
 In the simulation the loop runs in chunks (:class:`talos_sts.sim.Simulator`): the batch is
 rolled forward ``chunk_steps`` steps in C threads, the correction of every rollout is computed
