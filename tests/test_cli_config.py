@@ -11,7 +11,7 @@ import talos_sts.cli as cli
 from talos_sts.cli import main
 
 
-class _WorkStarted(Exception):  # noqa: N818 - a test signal
+class _WorkStarted(BaseException):  # noqa: N818 - a test signal past the CLI's catch-all
     pass
 
 
@@ -24,7 +24,7 @@ def no_work(monkeypatch: pytest.MonkeyPatch) -> list[Any]:
         seen.append(cfg)
         raise _WorkStarted
 
-    monkeypatch.setattr(cli, "build_scene", build_scene)
+    monkeypatch.setattr("talos_sts.scene.build_scene", build_scene)  # imported inside commands
     return seen
 
 

@@ -137,7 +137,7 @@ def test_an_interrupt_keeps_the_finished_cells_and_marks_the_others_not_run(
         (["--grid", "scene.seat_height=0.3,,0.4"], "empty value"),
         (["--grid", "seat_height=0.3"], "SECTION.FIELD=V1,V2"),
         (["--grid", "solver.pop_size=4,8"], "pop_size"),  # CMA-ES calls it popsize
-        (["--grid", "scene.seat_height=0.3,0.9"], "outside 0.2..0.6"),
+        (["--grid", "scene.seat_height=0.3,0.9"], "seat_height must be >= 0.2 and <= 0.6 m"),
         (["--seeds", "0,x"], "--seeds"),
         (["--grid", "scene.seat_height=0.36,0.360"], "have the same settings"),
         (["--address", "127.0.0.1:1"], "cannot reach the Ray head at 127.0.0.1:1"),
