@@ -167,8 +167,11 @@ def test_retarget_config_is_checked_too() -> None:
     from talos_sts.retarget import RetargetConfig
 
     for field, value in [("time_scale", NAN), ("dt", 0.0), ("blend_s", INF), ("dt", 1e-9)]:
+        kwargs: dict[str, Any] = {field: value}
         with pytest.raises(ConfigError, match=f"RetargetConfig.{field} must be"):
-            RetargetConfig(**{field: value})
+            RetargetConfig(**kwargs)
+    with pytest.raises(ConfigError, match=r"RetargetConfig.method 'qp' is unknown; choose ik"):
+        RetargetConfig(method="qp")
 
 
 def test_the_range_ends_are_valid_values() -> None:

@@ -37,3 +37,7 @@ class RenderError(TalosStsError):
 
 class OutputError(TalosStsError):
     """The output folder cannot be used (a file, under a file, not writable) or writing failed."""
+
+
+class RetargetError(TalosStsError, ValueError):
+    """A recording TALOS cannot follow: the retargeting IK cannot meet its balance goal."""

@@ -17,14 +17,18 @@ clipped sample. Defaults, documented:
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import mujoco
 import numpy as np
+from numpy.typing import NDArray
 
 from talos_sts.config import check_fields
+from talos_sts.errors import ConfigError
+from talos_sts.ik import seat_off_index
 from talos_sts.io import dumps_json
 from talos_sts.kinematics import feet_fixed_qpos
 from talos_sts.motion import read_motion
@@ -35,6 +39,8 @@ from talos_sts.sagittal import SAGITTAL_ANGLES, talos_targets_from_sagittal
 from talos_sts.scene import SIDES, TalosScene
 from talos_sts.trajectory import JointTrajectory, _smoothstep5, held_by_helper
 
+RETARGET_METHODS = ("ik", "angles")
+
 
 @dataclass(frozen=True)
 class RetargetConfig:
@@ -42,9 +48,21 @@ class RetargetConfig:
     max_shoulder_deg: float = 25.0
     blend_s: float = 0.5
     dt: float = 0.01  # [s] of the target samples
+    # "ik": whole-body IK (talos_sts.ik) that keeps the CoM over the feet from seat-off on,
+    # toward the human's angles; "angles": the human's angles mapped straight onto the joints.
+    method: str = "ik"
+    # [m] the IK keeps the CoM this far inside the soles' front and back edges from seat-off.
+    com_margin_m: float = 0.03
+    # Seat-off as a fraction of the human's rise; None: where the human's hip flexion peaks.
+    seat_off_fraction: float | None = None
 
     def __post_init__(self) -> None:
         check_fields(self)  # finite and within talos_sts.config.RANGES["RetargetConfig"]
+        if self.method not in RETARGET_METHODS:
+            raise ConfigError(
+                f"RetargetConfig.method {self.method!r} is unknown; choose "
+                f"{', '.join(RETARGET_METHODS)}"
+            )
 
 
 @dataclass
@@ -53,12 +71,32 @@ class Retargeted:
     trajectory: JointTrajectory  # TALOS targets [rad], time from 0 (blend first)
     feasibility: dict[str, Any] = field(default_factory=dict)
     synthetic: bool = False
+    # method "ik": the IK's own qpos (T, nq) of the scene's model, free base included
+    qpos: NDArray[np.float64] | None = None
+
+
+def human_seat_off_s(
+    t_h: NDArray[np.float64], hip: NDArray[np.float64], cfg: RetargetConfig
+) -> float:
+    """Seat-off [s] on the (scaled) human time base ``t_h``: ``cfg.seat_off_fraction`` of the
+    rise, or where the human's hip flexion peaks."""
+    if cfg.seat_off_fraction is not None:
+        return float(t_h[0] + cfg.seat_off_fraction * (t_h[-1] - t_h[0]))
+    return float(t_h[seat_off_index(hip)])
 
 
 def retarget_angles(
     angles: JointAngles, scene: TalosScene, config: RetargetConfig | None = None, source: str = ""
 ) -> Retargeted:
+    """The human's angles -> TALOS joint targets by ``config.method`` (see the module doc and
+    :mod:`talos_sts.ik`), with the feasibility report.
+
+    Raises:
+        RetargetError: method "ik" and TALOS cannot follow the recording with its CoM over
+            its feet (the message names the time, the CoM's distance and the joints at limits).
+    """
     cfg = config or RetargetConfig()
+    started = time.perf_counter()
     t_h = (angles.time - angles.time[0]) * cfg.time_scale
     human = {n: np.asarray(getattr(angles, n), dtype=float) for n in SAGITTAL_ANGLES}
     shoulder_cap = math.radians(cfg.max_shoulder_deg)
@@ -69,20 +107,31 @@ def retarget_angles(
     sampled = {n: np.interp(tm, t_h, v) for n, v in human.items()}
     targets = talos_targets_from_sagittal(**sampled, ankle_offset=scene.standing_ankle_offset)
     names = tuple(targets)
+    cols = [scene.joint_index(n) for n in names]
     values = np.column_stack([targets[n] for n in names])
-    seated = scene.targets_of(scene.seated_qpos)[[scene.joint_index(n) for n in names]]
+    seated = scene.targets_of(scene.seated_qpos)[cols]
     if cfg.blend_s > 0:
         s = _smoothstep5(t / cfg.blend_s)[:, None]
         values = np.where(t[:, None] < cfg.blend_s, seated * (1 - s) + values * s, values)
-    lo, hi = scene.joint_ranges[[scene.joint_index(n) for n in names]].T
+    lo, hi = scene.joint_ranges[cols].T
     clipped = {
         n: int(np.sum((values[:, j] < lo[j] - 1e-9) | (values[:, j] > hi[j] + 1e-9)))
         for j, n in enumerate(names)
     }
     values = np.clip(values, lo, hi)
-    traj = held_by_helper(
-        scene, JointTrajectory(t, names, values, source=source or "retargeted demonstration")
-    )
+    seat_off_s = cfg.blend_s + human_seat_off_s(t_h, human["hip"], cfg)
+    label = source or "retargeted demonstration"
+    ik_report: dict[str, Any] | None = None
+    qpos = None
+    if cfg.method == "ik":
+        from talos_sts.ik import solve_motion
+
+        ik = solve_motion(scene, t, values, names, seat_off_s, cfg.com_margin_m)
+        traj = JointTrajectory(t, names, np.clip(ik.values[:, cols], lo, hi), source=label)
+        qpos = ik.qpos
+        ik_report = ik.report()
+    else:
+        traj = held_by_helper(scene, JointTrajectory(t, names, values, source=label))
     feas = feasibility(scene, traj)
     feas["clipped_samples"] = {k: v for k, v in clipped.items() if v}
     feas["shoulder_flexion_clipped_samples"] = n_shoulder
@@ -93,7 +142,37 @@ def retarget_angles(
         else "the recording's shoulder and elbow angles"
     )
     feas["config"] = asdict(cfg)
-    return Retargeted(angles.with_time(t_h), traj, feas)
+    feas["method"] = cfg.method
+    feas.update(balance_report(scene, traj, angles.with_time(t_h), seat_off_s, cfg))
+    if ik_report is not None:
+        feas["ik"] = ik_report
+        feas["feet_flat"] = (
+            "held flat and fixed at their seated place by the IK (largest sole displacement "
+            f"{ik_report['max_sole_displacement_m'] * 1000:.2f} mm)"
+        )
+    feas["retarget_time_s"] = time.perf_counter() - started
+    return Retargeted(angles.with_time(t_h), traj, feas, qpos=qpos)
+
+
+def balance_report(
+    scene: TalosScene,
+    traj: JointTrajectory,
+    human: JointAngles,
+    seat_off_s: float,
+    cfg: RetargetConfig,
+) -> dict[str, Any]:
+    """The CoM margin, quasi-static torques and departure from the human of ``traj`` (see
+    :mod:`talos_sts.feasibility`)."""
+    from talos_sts import feasibility as fz
+
+    qpos = fz._qpos_rows(scene, traj)
+    return {
+        "com_margin": fz.com_margin(scene, traj, seat_off_s, qpos),
+        "quasi_static_torques": fz.quasi_static_torques(scene, traj, seat_off_s, qpos),
+        "departure_from_human": fz.departure_from_human(
+            traj, human, cfg.blend_s, scene.standing_ankle_offset
+        ),
+    }
 
 
 def feasibility(scene: TalosScene, traj: JointTrajectory, n: int = 60) -> dict[str, Any]:

@@ -1,0 +1,368 @@
+"""Whole-body inverse kinematics retargeting: a motion TALOS can balance, in the human's style.
+
+Mapping the human's six sagittal angles straight onto TALOS's joints (``method="angles"`` of
+:class:`talos_sts.retarget.RetargetConfig`) keeps the human's style but not TALOS's balance:
+TALOS's mass is distributed differently, its centre of mass (CoM) stays behind the feet until
+about 60 % of the motion and overshoots forward later. ``method="ik"`` solves, sample by
+sample, a differential IK on a copy of the scene's MuJoCo model with mink (solver daqp):
+
+* **feet**: both sole frames fixed, flat, at their seated place, for the whole motion;
+* **pelvis on the seat until seat-off**: the hip joints' centres (where the thighs rest on
+  the seat) pinned at their seated place; seated, the feet carry no load and are not a base;
+  the pelvis may pitch (the human's anterior tilt), the torso lean;
+* **CoM** (horizontal part only): the angle mapping's own CoM path, shifted progressively from
+  the start so that by seat-off it is over the feet (``com_margin_m`` inside the heel edge at
+  least), and clamped after seat-off within the soles' box less the margin;
+* **posture**: toward the human's angles mapped onto TALOS (the style); lateral joints (hip
+  yaw and roll, ankle roll, torso yaw, head, wrists, grippers) held at their seated values;
+* **limits**: every joint range (mink's ConfigurationLimit).
+
+The arms: with the helper's pull (``scene.has_helper``) they are held, aimed at the helper's
+shoulders (:func:`talos_sts.helper.aim_along`) after every sample's solve, and the IK moves only
+the rest of the body (so the CoM it balances includes the arms as held). Without the helper
+the arms follow the human's angles through the posture task.
+
+Seat-off is where the human's hip flexion peaks (its common definition in angle data; the
+bundled demonstration puts it there by construction), unless ``seat_off_fraction`` is given.
+
+A recording TALOS cannot follow (the CoM cannot be brought over the feet with the pelvis on
+the seat, or not kept there after seat-off) raises :class:`talos_sts.errors.RetargetError`
+naming the time, the CoM's distance to the support polygon and the joints at their limits.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import time as _time
+from dataclasses import dataclass, field
+from typing import Any
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from talos_sts.errors import RetargetError
+from talos_sts.kinematics import SHOULDER_FLEXION_SIGN, SIDES, arm_points
+from talos_sts.scene import TalosScene
+
+# Joints the sagittal motion drives (the posture task pulls them to the human's style); every
+# other joint is held at its seated value.
+_HELD = (
+    "leg_left_1_joint",
+    "leg_left_2_joint",
+    "leg_left_6_joint",
+    "leg_right_1_joint",
+    "leg_right_2_joint",
+    "leg_right_6_joint",
+    "torso_1_joint",
+    "head_1_joint",
+    "head_2_joint",
+    "arm_left_5_joint",
+    "arm_left_6_joint",
+    "arm_left_7_joint",
+    "gripper_left_joint",
+    "arm_right_5_joint",
+    "arm_right_6_joint",
+    "arm_right_7_joint",
+    "gripper_right_joint",
+)
+ARM_JOINTS = tuple(f"arm_{s}_{i}_joint" for s in SIDES for i in (1, 2, 3, 4))
+HIP_BODIES = ("leg_left_3_link", "leg_right_3_link")
+# Costs of the IK tasks (position in m, orientation in rad, posture in rad).
+FOOT_COST = 200.0
+PELVIS_COST = 200.0
+COM_COST = 50.0
+POSTURE_COST = 1.0
+HELD_COST = 50.0
+# A CoM this far outside its goal [m] after the solve is a failure, not a rounding error.
+COM_TOLERANCE_M = 0.005
+
+
+@dataclass(frozen=True)
+class IkResult:
+    """The IK motion: per sample (T,) the joint values (T, n_joints) in ``scene.joint_names``
+    order, the full qpos (T, nq) of the IK model (free base included), the CoM goal and
+    achieved CoM x (T,) [m], and the seat-off time [s]."""
+
+    values: NDArray[np.float64]
+    qpos: NDArray[np.float64]
+    com_goal_x: NDArray[np.float64]
+    com_x: NDArray[np.float64]
+    seat_off_s: float
+    com_bounds_x: tuple[float, float]
+    max_sole_displacement_m: float  # from the seated place, whole motion
+    max_sole_tilt_rad: float
+    solve_time_s: float
+    iterations: int
+
+    def report(self) -> dict[str, Any]:
+        """For feasibility.json."""
+        err = self.com_x - self.com_goal_x
+        return {
+            "solver": "mink differential IK, daqp",
+            "iterations_per_sample": self.iterations,
+            "solve_time_s": self.solve_time_s,
+            "seat_off_s": self.seat_off_s,
+            "com_goal_bounds_x_m": list(self.com_bounds_x),
+            "com_goal_x_m": self.com_goal_x.tolist(),
+            "com_x_m": self.com_x.tolist(),
+            "max_com_error_after_seat_off_m": float(
+                np.abs(err[self._after]).max() if self._after.any() else 0.0
+            ),
+            "max_sole_displacement_m": self.max_sole_displacement_m,
+            "max_sole_tilt_rad": self.max_sole_tilt_rad,
+        }
+
+    @property
+    def _after(self) -> NDArray[np.bool_]:
+        n = self.com_x.size
+        return np.arange(n) >= self._seat_off_index
+
+    @property
+    def _seat_off_index(self) -> int:
+        return int(np.searchsorted(self.time, self.seat_off_s))
+
+    time: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+
+
+def support_polygon(model: mujoco.MjModel, data: mujoco.MjData) -> NDArray[np.float64]:
+    """Corners (K, 2) [m], counter-clockwise, of the convex hull of both sole boxes in the
+    floor plane (after kinematics)."""
+    pts = []
+    for side in SIDES:
+        g = model.geom(f"sole_{side}_col").id
+        c, r = data.geom_xpos[g], data.geom_xmat[g].reshape(3, 3)
+        sx, sy, _ = model.geom_size[g]
+        for a, b in ((1, 1), (-1, 1), (-1, -1), (1, -1)):
+            pts.append((c + r[:, 0] * a * sx + r[:, 1] * b * sy)[:2])
+    return _convex_hull(np.array(pts))
+
+
+def _convex_hull(p: NDArray[np.float64]) -> NDArray[np.float64]:
+    pts = sorted(map(tuple, p))
+
+    def half(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
+        out: list[tuple[float, float]] = []
+        for q in points:
+            while len(out) >= 2:
+                (x1, y1), (x2, y2) = out[-2], out[-1]
+                if (x2 - x1) * (q[1] - y1) - (y2 - y1) * (q[0] - x1) > 1e-12:
+                    break
+                out.pop()
+            out.append(q)
+        return out
+
+    lower, upper = half(pts), half(pts[::-1])
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def signed_distance(poly: NDArray[np.float64], point: NDArray[np.float64]) -> float:
+    """Signed distance [m] of a point (2,) to a convex counter-clockwise polygon (K, 2):
+    positive inside (distance to the nearest edge), negative outside."""
+    p = np.asarray(point, dtype=float)[:2]
+    inside = True
+    best = math.inf
+    for k in range(len(poly)):
+        a, b = poly[k], poly[(k + 1) % len(poly)]
+        e = b - a
+        cross = e[0] * (p[1] - a[1]) - e[1] * (p[0] - a[0])
+        if cross < 0:
+            inside = False
+        u = float(np.clip(np.dot(p - a, e) / np.dot(e, e), 0.0, 1.0))
+        best = min(best, float(np.linalg.norm(p - (a + u * e))))
+    return best if inside else -best
+
+
+def seat_off_index(hip: NDArray[np.float64]) -> int:
+    """Index of seat-off in a human hip-flexion series (T,): its peak (first of ties)."""
+    return int(np.argmax(np.asarray(hip, dtype=float)))
+
+
+def solve_motion(
+    scene: TalosScene,
+    time: NDArray[np.float64],
+    posture: NDArray[np.float64],
+    posture_names: tuple[str, ...],
+    seat_off_s: float,
+    com_margin_m: float,
+    iterations: int = 4,
+) -> IkResult:
+    """Whole-body IK along ``time`` (T,) [s] toward the posture targets (T, J) [rad] of the
+    joints ``posture_names`` (the human's angles mapped onto TALOS), starting seated."""
+    import mink
+
+    started = _time.perf_counter()
+    model = copy.deepcopy(scene.model)  # its own model and data: the scene's stay untouched
+    conf = mink.Configuration(model, scene.seated_qpos.copy())
+    data = conf.data
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_comPos(model, data)
+    poly = support_polygon(model, data)
+    lo_x = float(poly[:, 0].min()) + com_margin_m
+    hi_x = float(poly[:, 0].max()) - com_margin_m
+    if lo_x > hi_x:
+        raise RetargetError(
+            f"com_margin_m = {com_margin_m} m leaves no room on TALOS's soles "
+            f"({poly[:, 0].max() - poly[:, 0].min():.3f} m long); choose a smaller margin"
+        )
+    base = model.body("base_link").id
+    names = scene.joint_names
+    jidx = {n: scene.joint_index(n) for n in names}
+    qadr = {n: int(model.jnt_qposadr[model.joint(n).id]) for n in names}
+    dadr = {n: int(model.jnt_dofadr[model.joint(n).id]) for n in names}
+
+    # The angle mapping's own CoM path (feet fixed), the style the goal starts from.
+    from talos_sts.kinematics import feet_fixed_qpos
+
+    seated_targets = scene.targets_of(scene.seated_qpos)
+    com_style = np.empty(time.size)
+    d2 = mujoco.MjData(model)
+    for k in range(time.size):
+        t = {n: seated_targets[jidx[n]] for n in names}
+        t.update(zip(posture_names, posture[k], strict=True))
+        d2.qpos[:] = feet_fixed_qpos(model, t, d2)
+        mujoco.mj_kinematics(model, d2)
+        mujoco.mj_comPos(model, d2)
+        com_style[k] = d2.subtree_com[base][0]
+    k_so = int(np.searchsorted(time, seat_off_s))
+    k_so = min(max(k_so, 0), time.size - 1)
+    goal = np.clip(com_style, None, hi_x)
+    after = time >= seat_off_s
+    goal[after] = np.clip(com_style[after], lo_x, hi_x)
+    shift = float(np.clip(com_style[k_so], lo_x, hi_x) - com_style[k_so])
+    if time[k_so] > time[0]:
+        u = np.clip((time - time[0]) / (time[k_so] - time[0]), 0.0, 1.0)
+        ramp = u**3 * (10 - 15 * u + 6 * u**2)
+        goal[~after] = np.clip(com_style[~after] + shift * ramp[~after], None, hi_x)
+
+    feet = {}
+    for side in SIDES:
+        task = mink.FrameTask(f"sole_{side}", "site", FOOT_COST, FOOT_COST)
+        task.set_target_from_configuration(conf)
+        feet[side] = task
+    hips = []
+    for body in HIP_BODIES:
+        task = mink.FrameTask(body, "body", PELVIS_COST, 0.0)
+        task.set_target_from_configuration(conf)
+        hips.append(task)
+    com = mink.ComTask(cost=np.array([COM_COST, COM_COST, 0.0]))
+    cost = np.zeros(model.nv)
+    held = set(_HELD)
+    arms_held = scene.has_helper
+    if arms_held:
+        held |= set(ARM_JOINTS)
+    for n in names:
+        cost[dadr[n]] = HELD_COST if n in held else POSTURE_COST
+    posture_task = mink.PostureTask(model, cost=cost)
+    limits = [mink.ConfigurationLimit(model)]
+
+    soles0 = {s: (data.site(f"sole_{s}").xpos.copy()) for s in SIDES}
+    displacement, tilt = 0.0, 0.0
+    values = np.empty((time.size, len(names)))
+    qpos = np.empty((time.size, model.nq))
+    com_x = np.empty(time.size)
+    elbow = math.radians(scene.config.seated_elbow_flexion_deg)
+    q_target = conf.q.copy()
+    for k in range(time.size):
+        for n, v in zip(posture_names, posture[k], strict=True):
+            if not (arms_held and n in ARM_JOINTS):
+                q_target[qadr[n]] = v
+        com.set_target(np.array([goal[k], 0.0, 0.0]))
+        tasks = [feet["left"], feet["right"], com, posture_task]
+        if time[k] < seat_off_s:
+            tasks += hips
+        for _ in range(iterations):
+            if arms_held:
+                _aim_arms(scene, conf, qadr, elbow, q_target)
+            posture_task.set_target(q_target)
+            vel = mink.solve_ik(conf, tasks, 1.0, "daqp", damping=1e-6, limits=limits)
+            conf.integrate_inplace(vel, 1.0)
+        if arms_held:
+            _aim_arms(scene, conf, qadr, elbow, q_target, steps=3)
+        mujoco.mj_comPos(model, data)
+        qpos[k] = conf.q
+        values[k] = [conf.q[qadr[n]] for n in names]
+        com_x[k] = data.subtree_com[base][0]
+        for side in SIDES:
+            site = data.site(f"sole_{side}")
+            displacement = max(displacement, float(np.linalg.norm(site.xpos - soles0[side])))
+            tilt = max(tilt, float(math.acos(np.clip(site.xmat[8], -1.0, 1.0))))
+        if time[k] >= seat_off_s and abs(com_x[k] - goal[k]) > COM_TOLERANCE_M:
+            raise _cannot_follow(model, data, time[k], seat_off_s, com_x[k], goal[k], (lo_x, hi_x))
+    return IkResult(
+        values,
+        qpos,
+        goal,
+        com_x,
+        float(seat_off_s),
+        (lo_x, hi_x),
+        displacement,
+        tilt,
+        _time.perf_counter() - started,
+        iterations,
+        time=np.asarray(time, dtype=float),
+    )
+
+
+def _cannot_follow(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    t: float,
+    seat_off_s: float,
+    com_x: float,
+    goal_x: float,
+    bounds: tuple[float, float],
+) -> RetargetError:
+    """The error for a CoM goal the IK could not meet, naming the joints at their limits."""
+    at_limit = []
+    for j in range(model.njnt):
+        if model.jnt_limited[j]:
+            q = data.qpos[model.jnt_qposadr[j]]
+            lo, hi = model.jnt_range[j]
+            if q < lo + 1e-3 or q > hi - 1e-3:
+                at_limit.append(model.joint(j).name)
+    phase = "at seat-off" if t <= seat_off_s + 0.02 else "after seat-off"
+    return RetargetError(
+        f"TALOS cannot follow this recording with its centre of mass over its feet: at "
+        f"{t:.2f} s ({phase}, seat-off {seat_off_s:.2f} s) the IK's CoM is at x = {com_x:+.3f} m, "
+        f"{abs(com_x - goal_x) * 1000:.0f} mm from its goal {goal_x:+.3f} m (the soles less the "
+        f"margin span {bounds[0]:+.3f} .. {bounds[1]:+.3f} m); joints at their limits: "
+        f"{', '.join(at_limit) or 'none'}. Use a smaller com_margin_m, a later seat-off "
+        "(seat_off_fraction), or method='angles' to keep the human's angles unbalanced"
+    )
+
+
+def _aim_arms(
+    scene: TalosScene,
+    conf: Any,
+    qadr: dict[str, int],
+    elbow: float,
+    q_target: NDArray[np.float64],
+    steps: int = 1,
+) -> None:
+    """Aim both arms of the IK configuration at the helper's shoulders (as
+    :func:`talos_sts.kinematics.aim_arms`, on the IK's own data, whose feet are fixed at the
+    scene's feet-fixed frame): elbows at ``elbow`` flexion, shoulder flexion turned so the arm
+    points at the helper's shoulders at this sample's rise (head height). Also sets the
+    posture target's arm joints, so that the IK holds them there."""
+    model, data = conf.model, conf.data
+    head = model.site("head").id
+    z0, z1 = scene.seated_head_height, scene.standing_head_height
+    q = conf.q
+    for n in ("arm_left_4_joint", "arm_right_4_joint"):
+        q[qadr[n]] = -elbow
+    for _ in range(steps):
+        conf.update(q)
+        rise = float(np.clip((data.site_xpos[head][2] - z0) / (z1 - z0), 0.0, 1.0))
+        px, pz = scene.config.helper.shoulder_at(np.array([rise]))[0]
+        for joint, sign in SHOULDER_FLEXION_SIGN.items():
+            side = joint.split("_")[1]
+            shoulder, hand = arm_points(model, data, side)
+            want = math.atan2(pz - shoulder[2], px - shoulder[0])
+            have = math.atan2(hand[2] - shoulder[2], hand[0] - shoulder[0])
+            lo, hi = model.jnt_range[model.joint(joint).id]
+            q[qadr[joint]] = float(np.clip(q[qadr[joint]] + sign * (want - have), lo, hi))
+    conf.update(q)
+    for n in ARM_JOINTS:
+        q_target[qadr[n]] = q[qadr[n]]
