@@ -187,9 +187,13 @@ def solve_motion(
     seat_off_s: float,
     com_margin_m: float,
     iterations: int = 4,
+    com_goal_x: NDArray[np.float64] | None = None,
 ) -> IkResult:
     """Whole-body IK along ``time`` (T,) [s] toward the posture targets (T, J) [rad] of the
-    joints ``posture_names`` (the human's angles mapped onto TALOS), starting seated."""
+    joints ``posture_names`` (the human's angles mapped onto TALOS), starting seated.
+
+    ``com_goal_x`` (T,) [m] replaces the CoM goal built from the style (module doc); a goal the
+    IK cannot meet from seat-off on raises :class:`RetargetError`."""
     import mink
 
     started = _time.perf_counter()
@@ -236,6 +240,8 @@ def solve_motion(
         ramp = u**3 * (10 - 15 * u + 6 * u**2)
         goal[~after] = np.clip(com_style[~after] + shift * ramp[~after], None, hi_x)
 
+    if com_goal_x is not None:
+        goal = np.asarray(com_goal_x, dtype=float).copy()
     feet = {}
     for side in SIDES:
         task = mink.FrameTask(f"sole_{side}", "site", FOOT_COST, FOOT_COST)

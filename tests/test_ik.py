@@ -1,0 +1,151 @@
+"""Retargeting by whole-body IK (talos_sts.ik): a motion TALOS can balance, in the human's style."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import mujoco
+import numpy as np
+import pytest
+
+from talos_sts.errors import RetargetError
+from talos_sts.ik import signed_distance, solve_motion, support_polygon
+from talos_sts.kinematics import SIDES, feet_fixed_qpos
+from talos_sts.retarget import RetargetConfig, Retargeted, retarget_file, write_retarget
+from talos_sts.scene import TalosScene
+from tests.test_motion_real import REAL, needs_real
+
+
+def _timed(spec: str, scene: TalosScene, **kw: object) -> Retargeted:
+    t0 = time.perf_counter()
+    res = retarget_file(spec, scene, **kw)  # type: ignore[arg-type]
+    print(f"retarget {spec} ({res.feasibility['method']}): {time.perf_counter() - t0:.2f} s")
+    return res
+
+
+@pytest.fixture(scope="module")
+def demo_ik(scene: TalosScene) -> Retargeted:
+    return _timed("demo", scene)
+
+
+def _soles(scene: TalosScene, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Sole positions (T, 2, 3) and their z axes' z component (T, 2) along qpos (T, nq)."""
+    m, d = scene.model, mujoco.MjData(scene.model)
+    pos, up = np.empty((len(qpos), 2, 3)), np.empty((len(qpos), 2))
+    for k, q in enumerate(qpos):
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        for i, s in enumerate(SIDES):
+            pos[k, i] = d.site(f"sole_{s}").xpos
+            up[k, i] = d.site(f"sole_{s}").xmat[8]
+    return pos, up
+
+
+def test_ik_is_the_default_and_keeps_the_feet_flat_and_fixed(scene, demo_ik):
+    feas = demo_ik.feasibility
+    assert feas["method"] == "ik" and demo_ik.qpos is not None
+    pos, up = _soles(scene, demo_ik.qpos)
+    seated, _ = _soles(scene, scene.seated_qpos[None])
+    after = demo_ik.trajectory.time >= feas["com_margin"]["seat_off_s"]
+    assert after.sum() > 50
+    assert np.abs(pos[after] - seated).max() < 1e-3  # fixed within 1 mm
+    assert np.arccos(np.clip(up[after], -1, 1)).max() < 1e-3  # flat within 1 mrad
+    # The joint targets alone reproduce the IK's pose: feet-fixed placement gives its base.
+    tr = demo_ik.trajectory
+    held = dict(zip(scene.joint_names, scene.targets_of(scene.seated_qpos), strict=True))
+    for k in range(0, tr.time.size, 25):
+        row = dict(zip(tr.joint_names, tr.values[k], strict=True))
+        q = feet_fixed_qpos(scene.model, {**held, **row})
+        assert np.abs(q[:3] - demo_ik.qpos[k, :3]).max() < 1e-3
+
+
+def test_ik_keeps_the_com_inside_the_soles_from_seat_off_and_joints_in_range(scene, demo_ik):
+    feas = demo_ik.feasibility
+    margin = feas["com_margin"]
+    t, value = np.array(margin["time_s"]), np.array(margin["value_m"])
+    assert margin["inside_after_seat_off"] and value[t >= margin["seat_off_s"]].min() >= 0.0
+    assert margin["min_after_seat_off_m"] >= 0.9 * RetargetConfig().com_margin_m
+    assert feas["pelvis_starts_on_seat"]
+    tr = demo_ik.trajectory
+    lo, hi = scene.joint_ranges[[scene.joint_index(n) for n in tr.joint_names]].T
+    assert np.all(tr.values >= lo - 1e-9) and np.all(tr.values <= hi + 1e-9)
+    # the IK's own qpos too (mink's ConfigurationLimit), every limited joint
+    q = demo_ik.qpos
+    assert q is not None
+    for name in scene.joint_names:
+        j = scene.model.joint(name).id
+        v = q[:, scene.model.jnt_qposadr[j]]
+        r = scene.model.jnt_range[j]
+        assert np.all(v >= r[0] - 1e-5) and np.all(v <= r[1] + 1e-5), name
+    # The CoM is carried forward before seat-off: seated it is behind the heels.
+    assert value[0] < 0.0
+
+
+def test_feasibility_json_has_the_new_reports_and_keeps_the_old_keys(scene, demo_ik, tmp_path):
+    write_retarget(demo_ik, scene, tmp_path)
+    feas = json.loads((tmp_path / "feasibility.json").read_text())
+    for key in (
+        "feet_flat",
+        "pelvis_start_height_m",
+        "pelvis_seated_height_m",
+        "pelvis_starts_on_seat",
+        "com_ahead_of_feet_m",
+        "com_over_feet_at_end",
+        "com_reaches_feet",
+        "clipped_samples",
+        "shoulder_flexion_clipped_samples",
+        "arms",
+        "config",
+        "cycles_found",
+        "cycle",
+        "source",
+        "synthetic",
+    ):
+        assert key in feas, key
+    torques = feas["quasi_static_torques"]
+    knee = torques["per_joint"]["leg_left_4_joint"]
+    assert knee["limit_Nm"] == pytest.approx(300.0) and 0 < knee["fraction_of_limit"] < 1
+    assert torques["joints_over_limit"] == []
+    rms = feas["departure_from_human"]["rms_deg"]
+    assert set(rms) == {"ankle", "knee", "hip", "trunk", "shoulder", "elbow"}
+    assert 0 < rms["knee"] < 20 and 0 < rms["hip"] < 20
+    assert feas["ik"]["max_com_error_after_seat_off_m"] < 5e-3
+
+
+def test_the_angles_method_is_kept_and_departs_less_from_the_human(scene, demo_ik):
+    res = _timed("demo", scene, config=RetargetConfig(method="angles"))
+    assert res.feasibility["method"] == "angles" and res.qpos is None
+    rms = res.feasibility["departure_from_human"]["rms_deg"]
+    assert max(rms["knee"], rms["hip"], rms["ankle"], rms["trunk"]) < 0.01  # clipping only
+    ik = demo_ik.feasibility["com_margin"]["min_after_seat_off_m"]
+    assert ik > res.feasibility["com_margin"]["min_after_seat_off_m"]
+
+
+@needs_real
+def test_the_real_recording_retargets_with_the_com_over_the_feet(scene):
+    res = _timed(str(REAL), scene)
+    margin = res.feasibility["com_margin"]
+    assert margin["inside_after_seat_off"], margin["min_after_seat_off_m"]
+    assert res.feasibility["quasi_static_torques"]["joints_over_limit"] == []
+
+
+def test_an_impossible_com_goal_is_the_packages_own_error(scene):
+    t = np.arange(0.0, 0.6, 0.01)
+    names = ("leg_left_4_joint", "leg_right_4_joint")
+    seated = scene.targets_of(scene.seated_qpos)[[scene.joint_index(n) for n in names]]
+    posture = np.tile(seated, (t.size, 1))
+    goal = np.full(t.size, 0.8)  # 0.8 m ahead of the ankles, feet fixed: out of reach
+    with pytest.raises(RetargetError, match=r"cannot follow .* from its goal \+0\.800 m"):
+        solve_motion(scene, t, posture, names, 0.3, 0.03, com_goal_x=goal)
+
+
+def test_support_polygon_distance_is_signed(scene):
+    d = mujoco.MjData(scene.model)
+    d.qpos[:] = scene.seated_qpos
+    mujoco.mj_kinematics(scene.model, d)
+    poly = support_polygon(scene.model, d)
+    x0, x1 = poly[:, 0].min(), poly[:, 0].max()
+    assert x1 - x0 == pytest.approx(0.221, abs=1e-3)  # TALOS's sole box is 0.221 m long
+    assert signed_distance(poly, np.array([x0 + 0.05, 0.0])) == pytest.approx(0.05)
+    assert signed_distance(poly, np.array([x1 + 0.02, 0.0])) == pytest.approx(-0.02)
