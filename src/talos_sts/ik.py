@@ -35,7 +35,7 @@ from __future__ import annotations
 import copy
 import math
 import time as _time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import mujoco
@@ -83,7 +83,8 @@ COM_TOLERANCE_M = 0.005
 class IkResult:
     """The IK motion: per sample (T,) the joint values (T, n_joints) in ``scene.joint_names``
     order, the full qpos (T, nq) of the IK model (free base included), the CoM goal and
-    achieved CoM x (T,) [m], and the seat-off time [s]."""
+    achieved CoM x (T,) [m], the seat-off time [s], the soles' largest displacement [m] and
+    tilt [rad] from their seated place, the solve's wall time [s] and iterations per sample."""
 
     values: NDArray[np.float64]
     qpos: NDArray[np.float64]
@@ -95,6 +96,7 @@ class IkResult:
     max_sole_tilt_rad: float
     solve_time_s: float
     iterations: int
+    time: NDArray[np.float64]  # (T,) [s]
 
     def report(self) -> dict[str, Any]:
         """For feasibility.json."""
@@ -116,14 +118,7 @@ class IkResult:
 
     @property
     def _after(self) -> NDArray[np.bool_]:
-        n = self.com_x.size
-        return np.arange(n) >= self._seat_off_index
-
-    @property
-    def _seat_off_index(self) -> int:
-        return int(np.searchsorted(self.time, self.seat_off_s))
-
-    time: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+        return np.asarray(self.time >= self.seat_off_s)
 
 
 def support_polygon(model: mujoco.MjModel, data: mujoco.MjData) -> NDArray[np.float64]:
@@ -307,7 +302,7 @@ def solve_motion(
         tilt,
         _time.perf_counter() - started,
         iterations,
-        time=np.asarray(time, dtype=float),
+        np.asarray(time, dtype=float),
     )
 
 

@@ -3,7 +3,19 @@
 Pipeline: read a recording (``talos_sts.motion``), extract and process the six sagittal angles,
 map them with :func:`talos_sts.sagittal.talos_targets_from_sagittal` (offsets so that a human
 standing upright maps to TALOS standing balanced), clip to the URDF's ranges and report every
-clipped sample. Defaults, documented:
+clipped sample. Then, by ``RetargetConfig.method``:
+
+* ``"ik"`` (default): the mapped angles are the posture goal of a whole-body IK
+  (:mod:`talos_sts.ik`) that keeps the feet fixed, the pelvis on the seat until seat-off and the
+  centre of mass over the feet from seat-off on (``com_margin_m`` inside the soles); the arms
+  are aimed at the helper inside the IK. Measured: 3-4 s per recording, CoM margin >= 30 mm
+  from seat-off on the bundled demo and the real OpenCap recording.
+* ``"angles"``: the mapped angles as they are, arms then aimed at the helper
+  (:func:`talos_sts.trajectory.held_by_helper`); the human's style exactly, TALOS's balance not
+  checked (CoM margin from seat-off 16 mm on the demo, 25 mm on the real recording).
+
+``feasibility.json`` adds the CoM margin, quasi-static torques and departure from the human
+(:mod:`talos_sts.feasibility`) to the kinematic checks. Defaults, documented:
 
 * ``time_scale = 1.5``: TALOS (90 kg, torso pitch limited to 78 N m) cannot follow a brisk 1.7 s
   human rise; 1.5 times slower it can, with help.
