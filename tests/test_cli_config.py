@@ -11,7 +11,7 @@ import talos_sts.cli as cli
 from talos_sts.cli import main
 
 
-class _WorkStarted(BaseException):  # noqa: N818 - a test signal past the CLI's catch-all
+class _WorkStarted(BaseException):
     pass
 
 
