@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 import os
@@ -173,11 +174,15 @@ def test_progress_reports_stages_and_solvers(demo: tuple[Path, dict[str, Any], l
         assert any(m.startswith(label) for m in solver_lines), label
 
 
+# The crash test runs the demo four times; its perturbed replays add nothing to what it checks.
+LEAN = dataclasses.replace(DemoBudget.tiny(), robustness=False)
+
+
 def test_a_crash_keeps_the_earlier_results_or_writes_the_finished_runs(tmp_path: Path) -> None:
     out = tmp_path / "demo"
     (out / "mine").mkdir(parents=True)
     (out / "keep.txt").write_text("not the demo's")
-    first = run_demo(out, quick=True, budget=DemoBudget.tiny(), render=False)
+    first = run_demo(out, quick=True, budget=LEAN, render=False)
     assert (out / "keep.txt").read_text() == "not the demo's" and (out / "mine").is_dir()
     assert first["incomplete"] == []
     before = _snapshot(out)
@@ -193,14 +198,14 @@ def test_a_crash_keeps_the_earlier_results_or_writes_the_finished_runs(tmp_path:
 
     # In the first run: nothing finished, so the earlier results stay exactly as they were.
     with pytest.raises(RuntimeError, match="simulated crash"):
-        run_demo(out, progress=crash_in("SLSQP, m = 6"), budget=DemoBudget.tiny(), render=False)
+        run_demo(out, progress=crash_in("SLSQP, m = 6"), budget=LEAN, render=False)
     assert _snapshot(out) == before
     assert _siblings(out) == [] and not [p for p in out.iterdir() if ".talos-sts-set-" in p.name]
     assert json.loads((out / "summary.json").read_text()) == first
 
     # In the GA, after run 1 finished: run 1 is written, the rest is listed as missing.
     with pytest.raises(RuntimeError, match="simulated crash"):
-        run_demo(out, progress=crash_in("genetic algorithm, m = 6"), budget=DemoBudget.tiny(),
+        run_demo(out, progress=crash_in("genetic algorithm, m = 6"), budget=LEAN,
                  render=False, seed=2)  # fmt: skip
     partial = json.loads((out / "summary.json").read_text())
     assert partial["seed"] == 2 and [r["name"] for r in partial["runs"]] == ["slsqp_m6"]
@@ -213,7 +218,7 @@ def test_a_crash_keeps_the_earlier_results_or_writes_the_finished_runs(tmp_path:
     check_report_numbers((out / "index.html").read_text(), partial)
     assert (out / "keep.txt").read_text() == "not the demo's"
 
-    second = run_demo(out, quick=True, budget=DemoBudget.tiny(), render=False, seed=1)
+    second = run_demo(out, quick=True, budget=LEAN, render=False, seed=1)
     assert json.loads((out / "summary.json").read_text()) == second
     assert second["seed"] == 1 and first["seed"] == 0 and second["incomplete"] == []
     assert _siblings(out) == []

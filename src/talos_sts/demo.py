@@ -179,6 +179,8 @@ class DemoBudget:
         filmstrip_tile: (width, height) of each filmstrip tile [px].
         shadows: draw shadows in renders (slower with software OpenGL).
         progress_every_s: at most one solver progress message per run this often [s].
+        robustness: replay every run's best pull under the ten perturbations (tests that only
+            check the files' bookkeeping switch it off: it is half of a tiny demo's time).
     """
 
     runs: tuple[DemoRun, ...]
@@ -189,6 +191,7 @@ class DemoBudget:
     filmstrip_tile: tuple[int, int] = (240, 360)
     shadows: bool = True
     progress_every_s: float = 2.0
+    robustness: bool = True
 
     def __post_init__(self) -> None:
         names = [r.name for r in self.runs]
@@ -637,6 +640,7 @@ def _build(
                     options=dict(spec.options),
                     callback=_Forwarder(say, spec.label, b.progress_every_s),
                     problem=problem_for(spec.m),
+                    robustness=b.robustness,
                 )
                 write_run(outcome, out / "runs" / spec.name)
             except (KeyboardInterrupt, Exception) as exc:
