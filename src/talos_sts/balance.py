@@ -59,13 +59,12 @@ from numpy.typing import NDArray
 
 from talos_sts.config import check_fields
 from talos_sts.errors import ConfigError
-from talos_sts.kinematics import SIDES, feet_fixed_qpos
+from talos_sts.kinematics import SIDES, SOLE_HALF_LENGTH, com_ahead_of_soles
 
 if TYPE_CHECKING:
     from talos_sts.scene import TalosScene
 
 BALANCE_MODES = ("off", "com")
-SOLE_HALF_LENGTH = 0.1105  # [m] of the sole boxes (scene primitives)
 GRAVITY = 9.81  # [m/s^2]
 # The feet's share of the weight (feet / (feet + seat)) over which the correction ramps in.
 ENGAGE_SHARE = (0.5, 0.8)
@@ -189,12 +188,7 @@ def planned_com_x(scene: TalosScene, targets: NDArray[np.float64]) -> NDArray[np
     """The plan's CoM x [m] relative to the soles' middle, feet fixed, per target row (K,)."""
     m = scene.model
     d = mujoco.MjData(m)
-    base = m.body("base_link").id
-    soles = [m.site(f"sole_{s}").id for s in SIDES]
-    out = np.empty(len(targets))
-    for k, row in enumerate(np.asarray(targets, dtype=float)):
-        d.qpos[:] = feet_fixed_qpos(m, dict(zip(scene.joint_names, row, strict=True)), d)
-        mujoco.mj_kinematics(m, d)
-        mujoco.mj_comPos(m, d)
-        out[k] = d.subtree_com[base][0] - np.mean([d.site_xpos[i][0] for i in soles])
-    return out
+    rows = np.asarray(targets, dtype=float)
+    return np.array(
+        [com_ahead_of_soles(m, dict(zip(scene.joint_names, r, strict=True)), d) for r in rows]
+    )

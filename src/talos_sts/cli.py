@@ -51,7 +51,6 @@ SECTIONS = ("scene", "problem", "solver")
 #: The GA/CMA-ES checkpoint in OUT (data only); LEGACY_CHECKPOINT_FILE, a pickle, is never read.
 CHECKPOINT_FILE = "checkpoint.npz"
 LEGACY_CHECKPOINT_FILE = "checkpoint.pkl"
-SOLVER_NAMES = ("slsqp", "ga", "cmaes")
 
 EPILOG = """examples:
   talos-sts model-info --json
@@ -412,11 +411,11 @@ def optimize_configs(
 ) -> tuple[SceneConfig, StandUpConfig, dict[str, Any]]:
     """The scene, problem and solver settings of an ``optimize`` (or ``sweep``) command line,
     every value checked before any scene is built."""
-    from talos_sts.optimize import get_solver
+    from talos_sts.optimize import SOLVERS, get_solver
     from talos_sts.standup import StandUpConfig
 
-    if args.solver not in SOLVER_NAMES:
-        raise ConfigError(f"unknown solver {args.solver!r}; choose {', '.join(SOLVER_NAMES)}")
+    if args.solver not in SOLVERS:  # exact names here; get_solver also takes other cases
+        raise ConfigError(f"unknown solver {args.solver!r}; choose {', '.join(SOLVERS)}")
     scene_cfg, problem_data, solver_options = _configs(args, solver_section=True)
     # A value given both as an option and as a problem field must agree (no silent precedence).
     for option, field, value in (

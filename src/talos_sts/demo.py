@@ -64,7 +64,7 @@ from numpy.typing import NDArray
 from talos_sts import io as outputs
 from talos_sts.costs import total_cost
 from talos_sts.errors import ConfigError, RenderError, TrajectoryError
-from talos_sts.optimize import Progress
+from talos_sts.optimize import SOLVERS, Progress
 from talos_sts.runs import (
     RUN_FILES,
     RunOutcome,
@@ -130,7 +130,8 @@ TABLE_COLUMNS: tuple[str, ...] = (
     "stood_up",
 )
 
-SOLVER_NAMES = {"slsqp": "SLSQP", "ga": "genetic algorithm", "cmaes": "CMA-ES"}
+# Display names, from the solvers' registry (talos_sts.optimize.SOLVERS).
+SOLVER_NAMES = {name: cls.title or name for name, cls in SOLVERS.items()}
 
 ProgressFn = Callable[[str], None]
 

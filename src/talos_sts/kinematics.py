@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 SIDES = ("left", "right")
+SOLE_HALF_LENGTH = 0.1105  # [m] half the length of the sole boxes (talos_sts.scene's primitives)
 
 # Sagittal shoulder flexion: with the TALOS mapping of talos_sts.sagittal the left arm's
 # abduction joint arm_left_2 is +flexion and the right one's arm_right_2 is -flexion.
@@ -61,6 +62,20 @@ def feet_fixed_qpos(
 ) -> NDArray[np.float64]:
     """qpos (nq,) of the joint angles ``targets`` [rad] with the feet flat at the origin."""
     return place_on_floor(model, pose_qpos(model, targets), data)
+
+
+def com_ahead_of_soles(
+    model: mujoco.MjModel, targets: Mapping[str, float], data: mujoco.MjData | None = None
+) -> float:
+    """How far [m] the centre of mass is ahead (+x) of the soles' middle with the joint angles
+    ``targets`` [rad] and the feet flat at the origin. ``data`` (if given) is left at that pose,
+    kinematics and centre of mass computed."""
+    d = data if data is not None else mujoco.MjData(model)
+    d.qpos[:] = feet_fixed_qpos(model, targets, d)
+    mujoco.mj_kinematics(model, d)
+    mujoco.mj_comPos(model, d)
+    soles = np.mean([d.site(f"sole_{s}").xpos[0] for s in SIDES])
+    return float(d.subtree_com[model.body("base_link").id][0] - soles)
 
 
 def arm_points(

@@ -2,8 +2,9 @@
 
 Backend. MuJoCo picks its OpenGL backend from the ``MUJOCO_GL`` environment variable, and in
 MuJoCo 3.x/4.x it reads it once, when ``mujoco`` is first imported. Left unset, MuJoCo uses GLFW,
-which needs a display (X11/Wayland) and fails on a headless machine or in CI. This module
-therefore does ``os.environ.setdefault("MUJOCO_GL", "egl")`` *before* it imports ``mujoco``:
+which needs a display (X11/Wayland) and fails on a headless machine or in CI. The package
+(``talos_sts/__init__.py``, run before any of its modules imports ``mujoco``) therefore does
+``os.environ.setdefault("MUJOCO_GL", "egl")``:
 EGL renders without a display, on the GPU where there is one and with Mesa's software
 rasteriser (llvmpipe) where there is none. A value the user set is kept (``osmesa``, ``glfw``).
 Only on Linux: elsewhere MuJoCo rejects ``egl`` and its own default (CGL, WGL/GLFW) is kept.
@@ -50,16 +51,14 @@ from pathlib import Path
 from types import TracebackType
 from typing import TYPE_CHECKING, Any
 
-# Before ``import mujoco``: MuJoCo reads MUJOCO_GL once, at import (see the module docstring).
-_MUJOCO_PREIMPORTED = "mujoco" in sys.modules
-_MUJOCO_GL_WAS_SET = "MUJOCO_GL" in os.environ
-if sys.platform.startswith("linux"):  # MuJoCo accepts "egl" on Linux only (macOS: cgl/glfw)
-    os.environ.setdefault("MUJOCO_GL", "egl")
+import numpy as np
+from numpy.typing import NDArray
 
-import numpy as np  # noqa: E402
-from numpy.typing import NDArray  # noqa: E402
-
-from talos_sts.errors import ConfigError, RenderError, TrajectoryError  # noqa: E402
+# talos_sts/__init__.py sets the MUJOCO_GL default before any submodule imports mujoco (MuJoCo
+# reads it once, at import; see the module docstring) and records what it found.
+from talos_sts import MUJOCO_GL_WAS_SET as _MUJOCO_GL_WAS_SET
+from talos_sts import MUJOCO_PREIMPORTED as _MUJOCO_PREIMPORTED
+from talos_sts.errors import ConfigError, RenderError, TrajectoryError
 
 _MUJOCO_IMPORT_ERROR: Exception | None
 try:

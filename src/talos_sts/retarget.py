@@ -26,13 +26,13 @@ import numpy as np
 
 from talos_sts.config import check_fields
 from talos_sts.io import dumps_json
-from talos_sts.kinematics import feet_fixed_qpos
+from talos_sts.kinematics import SOLE_HALF_LENGTH, com_ahead_of_soles
 from talos_sts.motion import read_motion
 from talos_sts.motion.processing import ProcessedDemo, ProcessingConfig, process
 from talos_sts.motion.synthetic import demo_path
 from talos_sts.motion.types import JointAngles
 from talos_sts.sagittal import SAGITTAL_ANGLES, talos_targets_from_sagittal
-from talos_sts.scene import SIDES, TalosScene
+from talos_sts.scene import TalosScene
 from talos_sts.trajectory import JointTrajectory, _smoothstep5, held_by_helper
 
 
@@ -104,23 +104,18 @@ def feasibility(scene: TalosScene, traj: JointTrajectory, n: int = 60) -> dict[s
     idx = np.linspace(0, traj.time.size - 1, n).round().astype(int)
     com_ahead, pelvis_z = [], []
     for k in idx:
-        q = feet_fixed_qpos(m, dict(zip(traj.joint_names, traj.values[k], strict=True)))
-        d.qpos[:] = q
-        mujoco.mj_kinematics(m, d)
-        mujoco.mj_comPos(m, d)
-        soles = np.mean([d.site(f"sole_{s}").xpos for s in SIDES], axis=0)
-        com_ahead.append(float(d.subtree_com[m.body("base_link").id][0] - soles[0]))
+        targets = dict(zip(traj.joint_names, traj.values[k], strict=True))
+        com_ahead.append(com_ahead_of_soles(m, targets, d))
         pelvis_z.append(float(d.xpos[m.body("base_link").id][2]))
     seated_z = float(scene.seated_qpos[2])
-    half_foot = 0.11
     return {
         "feet_flat": "held flat by construction (the base pitch follows the legs)",
         "pelvis_start_height_m": pelvis_z[0],
         "pelvis_seated_height_m": seated_z,
         "pelvis_starts_on_seat": abs(pelvis_z[0] - seated_z) < 0.03,
         "com_ahead_of_feet_m": {"time_s": traj.time[idx].tolist(), "value": com_ahead},
-        "com_over_feet_at_end": abs(com_ahead[-1]) < half_foot,
-        "com_reaches_feet": bool(max(com_ahead) > -half_foot),
+        "com_over_feet_at_end": abs(com_ahead[-1]) < SOLE_HALF_LENGTH,
+        "com_reaches_feet": bool(max(com_ahead) > -SOLE_HALF_LENGTH),
     }
 
 

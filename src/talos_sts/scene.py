@@ -44,7 +44,13 @@ from talos_sts.balance import BalanceConfig
 from talos_sts.config import check_fields
 from talos_sts.errors import ConfigError, ModelError
 from talos_sts.helper import PULL_DIRECTIONS, HelperConfig, PullPlan, plan_pull
-from talos_sts.kinematics import SIDES, aim_arms, feet_fixed_qpos
+from talos_sts.kinematics import (
+    SIDES,
+    SOLE_HALF_LENGTH,
+    aim_arms,
+    com_ahead_of_soles,
+    feet_fixed_qpos,
+)
 
 log = logging.getLogger(__name__)
 
@@ -402,7 +408,7 @@ def _add_collision_primitives(spec: mujoco.MjSpec) -> None:
             f"leg_{side}_6_link",
             f"sole_{side}_col",
             type=box,
-            size=[0.1105, 0.067, 0.012],
+            size=[SOLE_HALF_LENGTH, 0.067, 0.012],
             pos=[-0.006, 0, -0.095],
         )
         geom(
@@ -491,12 +497,9 @@ def _balanced_ankle_offset(
     d = mujoco.MjData(model)
 
     def com_ahead(offset: float) -> float:
-        d.qpos[:] = feet_fixed_qpos(
-            model, {**standing_joint_targets(config, offset), **(arms or {})}
+        return com_ahead_of_soles(
+            model, {**standing_joint_targets(config, offset), **(arms or {})}, d
         )
-        mujoco.mj_forward(model, d)
-        soles = np.mean([d.site(f"sole_{s}").xpos[0] for s in SIDES])
-        return float(d.subtree_com[model.body("base_link").id][0] - soles)
 
     a, b = 0.0, 0.1
     fa, fb = com_ahead(a), com_ahead(b)

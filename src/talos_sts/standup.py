@@ -29,9 +29,10 @@ from talos_sts.costs import (
     weights_term,
 )
 from talos_sts.errors import ConfigError
+from talos_sts.kinematics import SIDES
 from talos_sts.optimize.problem import BatchProblem, Evaluation
 from talos_sts.rbf import RBFBasis
-from talos_sts.scene import SIDES, TalosScene
+from talos_sts.scene import TalosScene
 from talos_sts.sim import RolloutResult, Simulator
 from talos_sts.torques import servo_torques
 from talos_sts.trajectory import ForceProfile, JointTrajectory

@@ -16,10 +16,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from talos_sts.errors import ConfigError
-from talos_sts.scene import SIDES, TalosScene
+from talos_sts.kinematics import SIDES, SOLE_HALF_LENGTH
+from talos_sts.scene import TalosScene
 from talos_sts.sim import RolloutResult, Simulator
-
-SOLE_HALF_LENGTH = 0.1105  # [m] of the sole boxes (scene primitives)
 
 
 @dataclass(frozen=True)

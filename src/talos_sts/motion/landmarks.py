@@ -86,6 +86,7 @@ from typing import Any, Final
 import numpy as np
 
 from talos_sts.errors import ConfigError, MotionFileError
+from talos_sts.kinematics import SIDES as KINEMATIC_SIDES
 from talos_sts.motion.types import (
     ANGLE_NAMES,
     POINT_KINDS,
@@ -101,7 +102,7 @@ else:  # pragma: no cover - Python 3.10 uses the backport declared in pyproject.
 
 log = logging.getLogger(__name__)
 
-SIDES: Final[tuple[str, ...]] = ("left", "right")
+SIDES: Final[tuple[str, ...]] = KINEMATIC_SIDES  # one list: talos_sts.kinematics
 SIDED_LANDMARKS: Final[tuple[str, ...]] = (
     "toe",
     "heel",

@@ -570,6 +570,8 @@ class Solver(ABC):
     """
 
     name: ClassVar[str]
+    #: Its name in prose (reports, plot titles); empty: use ``name``.
+    title: ClassVar[str] = ""
     Options: ClassVar[type[SolverOptions]]
     #: Whether the solver can write and resume checkpoints.
     checkpointable: ClassVar[bool] = False

@@ -106,6 +106,7 @@ class CMAESSolver(Solver):
     """
 
     name: ClassVar[str] = "cmaes"
+    title: ClassVar[str] = "CMA-ES"
     Options: ClassVar[type[SolverOptions]] = CMAESOptions
     checkpointable: ClassVar[bool] = True
 

@@ -159,6 +159,7 @@ class GASolver(Solver):
     """
 
     name: ClassVar[str] = "ga"
+    title: ClassVar[str] = "genetic algorithm"
     Options: ClassVar[type[SolverOptions]] = GAOptions
     checkpointable: ClassVar[bool] = True
 

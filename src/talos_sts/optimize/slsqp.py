@@ -298,6 +298,7 @@ class SLSQPSolver(Solver):
     """
 
     name: ClassVar[str] = "slsqp"
+    title: ClassVar[str] = "SLSQP"
     Options: ClassVar[type[SolverOptions]] = SLSQPOptions
     checkpointable: ClassVar[bool] = False
 
