@@ -50,8 +50,9 @@ here in NumPy from the chunk's last sensor row, and it is held over the next chu
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import mujoco
 import numpy as np
@@ -61,8 +62,31 @@ from talos_sts.config import check_fields
 from talos_sts.errors import ConfigError
 from talos_sts.kinematics import SIDES, SOLE_HALF_LENGTH, com_ahead_of_soles
 
-if TYPE_CHECKING:
-    from talos_sts.scene import TalosScene
+
+class _SensorSlot(Protocol):
+    @property
+    def start(self) -> int: ...
+    @property
+    def dim(self) -> int: ...
+
+
+class SceneView(Protocol):
+    """What the controller reads of a compiled :class:`talos_sts.scene.TalosScene` (a protocol,
+    so that this module, which the scene's config imports, does not import the scene back)."""
+
+    @property
+    def model(self) -> mujoco.MjModel: ...
+    @property
+    def joint_names(self) -> tuple[str, ...]: ...
+    @property
+    def standing_qpos(self) -> NDArray[np.float64]: ...
+    @property
+    def sensors(self) -> Mapping[str, _SensorSlot]: ...
+    @property
+    def robot_mass(self) -> float: ...
+    def joint_index(self, name: str) -> int: ...
+    def targets_of(self, qpos: NDArray[np.float64]) -> NDArray[np.float64]: ...
+
 
 BALANCE_MODES = ("off", "com")
 GRAVITY = 9.81  # [m/s^2]
@@ -119,7 +143,7 @@ class BalanceController:
     sens: dict[str, slice]
 
     @classmethod
-    def of(cls, scene: TalosScene, config: BalanceConfig) -> BalanceController:
+    def of(cls, scene: SceneView, config: BalanceConfig) -> BalanceController:
         ankle = np.array([scene.joint_index(f"leg_{s}_5_joint") for s in SIDES])
         hip = np.array([scene.joint_index(f"leg_{s}_3_joint") for s in SIDES])
         stand = scene.targets_of(scene.standing_qpos)
@@ -184,7 +208,7 @@ def _lim(deg: float) -> tuple[float, float]:
     return -r, r
 
 
-def planned_com_x(scene: TalosScene, targets: NDArray[np.float64]) -> NDArray[np.float64]:
+def planned_com_x(scene: SceneView, targets: NDArray[np.float64]) -> NDArray[np.float64]:
     """The plan's CoM x [m] relative to the soles' middle, feet fixed, per target row (K,)."""
     m = scene.model
     d = mujoco.MjData(m)

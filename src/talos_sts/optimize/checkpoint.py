@@ -44,7 +44,7 @@ import os
 import zipfile
 from collections.abc import Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -52,8 +52,36 @@ import numpy.typing as npt
 from talos_sts.errors import SolverError
 
 if TYPE_CHECKING:
-    from talos_sts.optimize.base import Recorder
     from talos_sts.optimize.problem import ProblemSpec
+
+
+class RecorderView(Protocol):
+    """What a checkpoint reads and replays of a :class:`talos_sts.optimize.base.Recorder` (a
+    protocol, so that this module, which base imports, does not import base back)."""
+
+    keep_log: bool
+    nfev: int
+    nit: int
+
+    @property
+    def elapsed_s(self) -> float: ...
+    @property
+    def replaying(self) -> bool: ...
+    def log_arrays(self) -> dict[str, Any]: ...
+    def queue_replay(
+        self,
+        *,
+        X: npt.NDArray[np.float64],
+        fun: npt.NDArray[np.float64],
+        terms: npt.NDArray[np.float64],
+        term_names: tuple[str, ...],
+        constraints: npt.NDArray[np.float64] | None,
+        constraint_names: tuple[str, ...],
+        batch_sizes: npt.NDArray[np.int64],
+        batch_elapsed_s: npt.NDArray[np.float64],
+        elapsed_s: float,
+    ) -> None: ...
+
 
 __all__ = [
     "CHECKPOINT_FORMAT",
@@ -403,7 +431,7 @@ class Checkpointer:
         if self.resume and self.path.exists():
             load_checkpoint(self.path, self.fingerprint)
 
-    def load(self, recorder: Recorder) -> bool:
+    def load(self, recorder: RecorderView) -> bool:
         """Queue the logged evaluations in ``recorder`` for replay; ``False``: a fresh start.
 
         The solver then runs from its seed as usual; :meth:`Recorder.evaluate` answers its
@@ -436,7 +464,7 @@ class Checkpointer:
         )
         return True
 
-    def save(self, recorder: Recorder) -> None:
+    def save(self, recorder: RecorderView) -> None:
         """Write the recorder's evaluation log (skipped while it is still replaying the file)."""
         if recorder.replaying:
             return
