@@ -12,7 +12,7 @@ import pytest
 
 import talos_sts
 from talos_sts.cli import main
-from talos_sts.config import _parse_value
+from talos_sts.config import parse_value
 from talos_sts.errors import ConfigError
 from talos_sts.sweep import check_address, parse_grid, split_values
 
@@ -159,7 +159,7 @@ def test_grid_values_split_on_top_level_commas_only() -> None:
     assert split_values("0.3, 0.4") == ["0.3", "0.4"]
     assert split_values("[0.9, 1.1],[1.0]") == ["[0.9, 1.1]", "[1.0]"]
     assert split_values("'a,b',c") == ["'a,b'", "c"]
-    assert [_parse_value(v) for v in split_values("[0.9, 1.1],[1.0]")] == [[0.9, 1.1], [1.0]]
+    assert [parse_value(v) for v in split_values("[0.9, 1.1],[1.0]")] == [[0.9, 1.1], [1.0]]
     grid = parse_grid(["problem.pull_scales=[0.9, 1.1],[1.0]"], ("scene", "problem", "solver"))
     assert grid == {"problem.pull_scales": ["[0.9, 1.1]", "[1.0]"]}
     with pytest.raises(ConfigError, match="given twice"):

@@ -404,11 +404,12 @@ def parse_overrides(items: Iterable[str], sections: Iterable[str]) -> dict[str, 
                 f"override {item!r} replaces the table {key.strip()!r} that other overrides "
                 "set fields of; give one or the other"
             )
-        node[parts[-1]] = _parse_value(raw.strip())
+        node[parts[-1]] = parse_value(raw.strip())
     return out
 
 
-def _parse_value(raw: str) -> Any:
+def parse_value(raw: str) -> Any:
+    """A ``--set``/``--grid`` value as TOML reads it (number, bool, list...); else the string."""
     try:
         return tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
@@ -425,3 +426,6 @@ def merge(base: Mapping[str, Any], extra: Mapping[str, Any]) -> dict[str, Any]:
         else:
             out[k] = v
     return out
+
+
+_parse_value = parse_value  # the old private name

@@ -49,7 +49,8 @@ SHOULDER_Z_RANGE_M = (0.8, 1.9)  # from a helper crouching to a tall helper upri
 CAPACITY_RANGE_N = (1.0, 500.0)  # 500 N per hand exceeds any measured human pull
 
 
-def _smoothstep5(u: NDArray[np.float64]) -> NDArray[np.float64]:
+def smoothstep5(u: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Minimum-jerk blend 0 -> 1 on u in [0, 1] (zero velocity and acceleration at the ends)."""
     u = np.clip(u, 0.0, 1.0)
     return u**3 * (10 - 15 * u + 6 * u**2)
 
@@ -92,7 +93,7 @@ class HelperConfig:
 
     def shoulder_at(self, rise: NDArray[np.float64]) -> NDArray[np.float64]:
         """The helper's shoulders (T, 2) = (x, z) [m] at rise progress (T,) in [0, 1]."""
-        s = _smoothstep5(np.asarray(rise, dtype=float))[:, None]
+        s = smoothstep5(np.asarray(rise, dtype=float))[:, None]
         return np.asarray(self.shoulder_start_m) * (1 - s) + np.asarray(self.shoulder_end_m) * s
 
 

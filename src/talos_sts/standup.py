@@ -194,25 +194,29 @@ class StandUpProblem(BatchProblem):
         return self.sim.rollout(self.targets, self.hand_force(X), self._initial_state)
 
     def terms_of(self, X: NDArray[np.float64], result: RolloutResult) -> NDArray[np.float64]:
-        """Unweighted terms (n, n_terms) of ``config.k.active`` from a rollout: f1..f4, then
-        f5 (torque) and f6 (hand contact) when their weights are > 0."""
+        """Unweighted terms (n, n_terms) of ``config.k.active`` from a rollout, columns in that
+        order: f1..f4, then f5 (torque) and f6 (hand contact) when their weights are > 0. Each
+        term is computed under its name, so the columns follow ``active`` whatever its order."""
         sc, s = self.scene, slice(self.stride - 1, None, self.stride)
         sd = result.sensordata[:, s]
-        f = [
-            head_term(sc.sensor(sd, "head_pos"), self.desired_head),
-            foot_pitch_term(*(foot_pitch(sc.sensor(sd, f"foot_{k}_xaxis")) for k in SIDES)),
-            torso_velocity_term(sc.sensor(sd, "torso_vel")),
-            weights_term(np.atleast_2d(X)),
-        ]
         active = self.config.k.active
+        f = {
+            "head": head_term(sc.sensor(sd, "head_pos"), self.desired_head),
+            "foot_pitch": foot_pitch_term(
+                *(foot_pitch(sc.sensor(sd, f"foot_{k}_xaxis")) for k in SIDES)
+            ),
+            "torso_vel": torso_velocity_term(sc.sensor(sd, "torso_vel")),
+            "weights": weights_term(np.atleast_2d(X)),
+        }
         if "torque" in active:
             # The torque applied from each sampled state is set by the next step's control.
             i = np.arange(self.stride - 1, result.ctrl.shape[1] - 1, self.stride)
             tau = servo_torques(sc, result.qpos[:, i], result.qvel[:, i], result.ctrl[:, i + 1])
-            f.append(torque_term(tau / sc.torque_limits))
+            f["torque"] = torque_term(tau / sc.torque_limits)
         if "hand_contact" in active:
-            f.append(hand_contact_term(*(sc.sensor(sd, f"hand_{k}_touch")[..., 0] for k in SIDES)))
-        return np.column_stack(f)
+            touch = (sc.sensor(sd, f"hand_{k}_touch")[..., 0] for k in SIDES)
+            f["hand_contact"] = hand_contact_term(*touch)
+        return np.column_stack([f[name] for name in active])
 
     def margin(self, result: RolloutResult) -> NDArray[np.float64]:
         """Stand-up success margin (n,), >= 0 when head, tilt and feet criteria hold."""

@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
-from talos_sts.config import _parse_value, load_sections
+from talos_sts.config import load_sections, parse_value
 from talos_sts.errors import ConfigError
 from talos_sts.scene import SceneConfig
 from talos_sts.standup import StandUpConfig
@@ -573,7 +573,7 @@ def plot_sweep(rows: list[dict[str, Any]], grid: dict[str, list[str]], path: Pat
     xkey = SEAT_FIELD if SEAT_FIELD in grid else next(iter(grid), "seed")
     others = [k for k in grid if k != xkey]
     raw_x = grid.get(xkey, sorted({str(r["seed"]) for r in rows}, key=int))
-    parsed = [_parse_value(v) for v in raw_x]
+    parsed = [parse_value(v) for v in raw_x]
     numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in parsed)
     xpos = {
         raw: (float(p) if numeric else i)

@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from talos_sts.errors import TrajectoryError
+from talos_sts.helper import smoothstep5
 from talos_sts.motion.types import read_text
 from talos_sts.sagittal import talos_targets_from_sagittal
 from talos_sts.scene import TalosScene
@@ -233,10 +234,7 @@ def held_by_helper(scene: TalosScene, traj: JointTrajectory) -> JointTrajectory:
     return JointTrajectory(traj.time, traj.joint_names, values, source=traj.source)
 
 
-def _smoothstep5(u: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Minimum-jerk blend 0 -> 1 on u in [0, 1] (zero velocity and acceleration at the ends)."""
-    u = np.clip(u, 0.0, 1.0)
-    return u**3 * (10 - 15 * u + 6 * u**2)
+_smoothstep5 = smoothstep5  # the old private name (talos_sts.helper.smoothstep5 is the one)
 
 
 def builtin_standup(
@@ -278,7 +276,7 @@ def builtin_standup(
     x = t / duration
     seg = np.clip(np.searchsorted(keys[:, 0], x, side="right") - 1, 0, len(keys) - 2)
     u = (x - keys[seg, 0]) / (keys[seg + 1, 0] - keys[seg, 0])
-    s = _smoothstep5(u)[:, None]
+    s = smoothstep5(u)[:, None]
     angles = keys[seg, 1:] * (1 - s) + keys[seg + 1, 1:] * s
     sag = talos_targets_from_sagittal(
         angles[:, 0],

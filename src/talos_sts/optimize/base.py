@@ -521,7 +521,7 @@ MAX_POPULATION = 1000
 MAX_ITERATIONS = 100_000
 
 
-def _check_int(
+def check_int(
     name: str,
     value: Any,
     minimum: int,
@@ -537,7 +537,7 @@ def _check_int(
         raise ConfigError(f"{name} must be an integer >= {minimum}{upto}, got {value!r}")
 
 
-def _check_float(
+def check_float(
     name: str,
     value: Any,
     *,
@@ -686,8 +686,8 @@ def minimize(
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ConfigError(f"seed must be an integer >= 0, got {seed!r}")
     seed = int(seed)
-    _check_int("max_evals", max_evals, 1, allow_none=True)
-    _check_float("feasibility_tol", feasibility_tol, low=0.0, low_open=False)
+    check_int("max_evals", max_evals, 1, allow_none=True)
+    check_float("feasibility_tol", feasibility_tol, low=0.0, low_open=False)
     spec = check_problem(problem)
     if isinstance(solver, Solver):
         if options is not None:
@@ -741,3 +741,8 @@ def minimize(
         message += f"; {rec.n_nonfinite} non-finite evaluations were penalised"
     logger.info("%s finished: %s (nfev=%d, best=%.6g)", s.name, message, rec.nfev, rec.best_fun)
     return rec.to_result(success=success, message=message, seed=seed, options=s.options.to_dict())
+
+
+# The old private names.
+_check_int = check_int
+_check_float = check_float

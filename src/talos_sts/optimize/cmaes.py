@@ -36,8 +36,8 @@ from talos_sts.optimize.base import (
     Recorder,
     Solver,
     SolverOptions,
-    _check_float,
-    _check_int,
+    check_float,
+    check_int,
     register_solver,
 )
 from talos_sts.optimize.checkpoint import Checkpointer
@@ -77,11 +77,11 @@ class CMAESOptions(SolverOptions):
     RESUMABLE_CHANGES: ClassVar[tuple[str, ...]] = ("max_gen", "ftol", "xtol")
 
     def __post_init__(self) -> None:
-        _check_float("CMAESOptions.sigma0", self.sigma0, low=0.0, high=1.0)
-        _check_int("CMAESOptions.popsize", self.popsize, 2, allow_none=True, maximum=MAX_POPULATION)
-        _check_int("CMAESOptions.max_gen", self.max_gen, 1, allow_none=True, maximum=MAX_ITERATIONS)
-        _check_float("CMAESOptions.ftol", self.ftol, low=0.0)
-        _check_float("CMAESOptions.xtol", self.xtol, low=0.0)
+        check_float("CMAESOptions.sigma0", self.sigma0, low=0.0, high=1.0)
+        check_int("CMAESOptions.popsize", self.popsize, 2, allow_none=True, maximum=MAX_POPULATION)
+        check_int("CMAESOptions.max_gen", self.max_gen, 1, allow_none=True, maximum=MAX_ITERATIONS)
+        check_float("CMAESOptions.ftol", self.ftol, low=0.0)
+        check_float("CMAESOptions.xtol", self.xtol, low=0.0)
 
 
 class GeneratorRandn:

@@ -44,8 +44,8 @@ from talos_sts.optimize.base import (
     Recorder,
     Solver,
     SolverOptions,
-    _check_float,
-    _check_int,
+    check_float,
+    check_int,
     register_solver,
 )
 from talos_sts.optimize.checkpoint import Checkpointer
@@ -94,17 +94,17 @@ class GAOptions(SolverOptions):
     RESUMABLE_CHANGES: ClassVar[tuple[str, ...]] = ("max_gen", "stall_generations", "ftol")
 
     def __post_init__(self) -> None:
-        _check_int("GAOptions.pop_size", self.pop_size, 2, maximum=MAX_POPULATION)
-        _check_int(
+        check_int("GAOptions.pop_size", self.pop_size, 2, maximum=MAX_POPULATION)
+        check_int(
             "GAOptions.n_offsprings", self.n_offsprings, 1, allow_none=True, maximum=MAX_POPULATION
         )
-        _check_int("GAOptions.max_gen", self.max_gen, 1, maximum=MAX_ITERATIONS)
-        _check_float(
+        check_int("GAOptions.max_gen", self.max_gen, 1, maximum=MAX_ITERATIONS)
+        check_float(
             "GAOptions.crossover_prob", self.crossover_prob, low=0.0, high=1.0, low_open=False
         )
-        _check_float("GAOptions.crossover_eta", self.crossover_eta, low=0.0)
-        _check_float("GAOptions.mutation_eta", self.mutation_eta, low=0.0)
-        _check_float(
+        check_float("GAOptions.crossover_eta", self.crossover_eta, low=0.0)
+        check_float("GAOptions.mutation_eta", self.mutation_eta, low=0.0)
+        check_float(
             "GAOptions.mutation_prob",
             self.mutation_prob,
             low=0.0,
@@ -112,14 +112,14 @@ class GAOptions(SolverOptions):
             low_open=False,
             allow_none=True,
         )
-        _check_int(
+        check_int(
             "GAOptions.stall_generations",
             self.stall_generations,
             1,
             allow_none=True,
             maximum=MAX_ITERATIONS,
         )
-        _check_float("GAOptions.ftol", self.ftol, low=0.0, low_open=False)
+        check_float("GAOptions.ftol", self.ftol, low=0.0, low_open=False)
         for name in ("include_x0", "eliminate_duplicates"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"GAOptions.{name} must be True or False")

@@ -57,8 +57,8 @@ from talos_sts.optimize.base import (
     Recorder,
     Solver,
     SolverOptions,
-    _check_float,
-    _check_int,
+    check_float,
+    check_int,
     register_solver,
 )
 from talos_sts.optimize.checkpoint import Checkpointer
@@ -101,14 +101,14 @@ class SLSQPOptions(SolverOptions):
     scaled: bool = True
 
     def __post_init__(self) -> None:
-        _check_float("SLSQPOptions.fd_step", self.fd_step, low=0.0, high=0.25)
+        check_float("SLSQPOptions.fd_step", self.fd_step, low=0.0, high=0.25)
         if self.fd_scheme not in _SCHEMES:
             raise ConfigError(
                 f"SLSQPOptions.fd_scheme must be one of {', '.join(_SCHEMES)}, "
                 f"got {self.fd_scheme!r}"
             )
-        _check_float("SLSQPOptions.ftol", self.ftol, low=0.0)
-        _check_int("SLSQPOptions.maxiter", self.maxiter, 1, maximum=MAX_ITERATIONS)
+        check_float("SLSQPOptions.ftol", self.ftol, low=0.0)
+        check_int("SLSQPOptions.maxiter", self.maxiter, 1, maximum=MAX_ITERATIONS)
         for name in ("eager_gradient", "scaled"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(
