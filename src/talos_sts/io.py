@@ -63,6 +63,8 @@ __all__ = [
     "defer_interrupts",
     "dumps_json",
     "file_mode",
+    "json_float",
+    "pid_alive",
     "recover",
     "route_mujoco_warnings",
     "to_jsonable",
@@ -187,6 +189,12 @@ def write_json(path: str | os.PathLike[str], data: Any) -> Path:
 # -- JSON -------------------------------------------------------------------------------------
 
 
+def json_float(v: float | np.floating[Any]) -> float | None:
+    """The float, or ``None`` for NaN and infinities (strict JSON has no such numbers)."""
+    f = float(v)
+    return f if math.isfinite(f) else None
+
+
 def to_jsonable(v: Any) -> Any:
     """``v`` made strict-JSON-ready: mappings with string keys, lists for tuples, sets and
     arrays, Python numbers for numpy scalars, ``None`` for NaN and infinities, strings for paths.
@@ -198,8 +206,7 @@ def to_jsonable(v: Any) -> Any:
     if isinstance(v, (int, np.integer)):
         return int(v)
     if isinstance(v, (float, np.floating)):
-        f = float(v)
-        return f if math.isfinite(f) else None
+        return json_float(v)
     if isinstance(v, Mapping):
         return {str(k): to_jsonable(x) for k, x in v.items()}
     if isinstance(v, np.ndarray):
@@ -275,7 +282,8 @@ def _dir_lock(path: Path) -> Iterator[None]:
         os.close(fd)  # closing releases the lock
 
 
-def _pid_alive(pid: int) -> bool:
+def pid_alive(pid: int) -> bool:
+    """Whether a process ``pid`` exists (one of another user counts as alive)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -336,7 +344,7 @@ def recover(out_dir: str | os.PathLike[str]) -> list[str]:
                 log.warning("completing the result set committed in %s (writer was stopped)", p)
                 _roll_forward(out, p)
                 done.append(f"completed {p.name}")
-            elif not _pid_alive(int(m.group(1))) or int(m.group(1)) == os.getpid():
+            elif not pid_alive(int(m.group(1))) or int(m.group(1)) == os.getpid():
                 log.info("removing %s, left by a writer that was stopped", p)
                 shutil.rmtree(p, ignore_errors=True)
                 done.append(f"removed {p.name}")

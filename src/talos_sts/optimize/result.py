@@ -10,33 +10,12 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from talos_sts.io import json_float, to_jsonable
+
 __all__ = ["History", "OptimizeResult"]
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
-
-
-def _json_float(v: float) -> float | None:
-    """``None`` for NaN/inf (JSON has no such numbers), else the float."""
-    f = float(v)
-    return f if math.isfinite(f) else None
-
-
-def _json_value(v: Any) -> Any:
-    """Convert numpy scalars/arrays and non-finite floats to JSON-ready Python values."""
-    if isinstance(v, Mapping):
-        return {str(k): _json_value(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_json_value(x) for x in v]
-    if isinstance(v, np.ndarray):
-        return _json_value(v.tolist())
-    if isinstance(v, (bool, np.bool_)):
-        return bool(v)
-    if isinstance(v, (int, np.integer)):
-        return int(v)
-    if isinstance(v, (float, np.floating)):
-        return _json_float(float(v))
-    return v
 
 
 def _readonly(a: npt.ArrayLike, dtype: type) -> Any:
@@ -81,8 +60,8 @@ class History:
         """``{"nfev": [...], "best_fun": [...], "time_s": [...]}`` (non-finite → ``None``)."""
         return {
             "nfev": [int(v) for v in self.nfev],
-            "best_fun": [_json_float(v) for v in self.best_fun],
-            "time_s": [_json_float(v) for v in self.time_s],
+            "best_fun": [json_float(v) for v in self.best_fun],
+            "time_s": [json_float(v) for v in self.time_s],
         }
 
     @classmethod
@@ -155,18 +134,18 @@ class OptimizeResult:
             "solver": self.solver,
             "success": self.success,
             "message": self.message,
-            "x": [_json_float(v) for v in self.x],
-            "fun": _json_float(self.fun),
+            "x": [json_float(v) for v in self.x],
+            "fun": json_float(self.fun),
             "nfev": self.nfev,
             "nit": self.nit,
-            "terms": {k: _json_float(v) for k, v in self.terms.items()},
-            "wall_time_s": _json_float(self.wall_time_s),
+            "terms": {k: json_float(v) for k, v in self.terms.items()},
+            "wall_time_s": json_float(self.wall_time_s),
             "seed": self.seed,
-            "x0": [_json_float(v) for v in self.x0],
-            "fun0": _json_float(self.fun0),
+            "x0": [json_float(v) for v in self.x0],
+            "fun0": json_float(self.fun0),
             "n_nonfinite": self.n_nonfinite,
-            "max_violation": _json_float(self.max_violation),
-            "options": _json_value(self.options),
+            "max_violation": json_float(self.max_violation),
+            "options": to_jsonable(self.options),
             "history": self.history.to_dict(),
         }
 
