@@ -26,8 +26,6 @@ import argparse
 import dataclasses
 import datetime as dt
 import functools
-import importlib
-import json
 import logging
 import os
 import platform
@@ -45,7 +43,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from talos_sts.costs import total_cost
+from talos_sts.io import dumps_json
 from talos_sts.optimize import minimize
+from talos_sts.retarget import demo_trajectory
 from talos_sts.scene import SceneConfig, TalosScene, build_scene
 from talos_sts.sim import Simulator
 from talos_sts.standup import StandUpConfig, StandUpProblem
@@ -177,26 +177,10 @@ def load_avg() -> list[float] | None:
 
 
 def default_demonstration(scene: TalosScene) -> tuple[JointTrajectory, str]:
-    """The retargeted human demonstration if the project has one, else ``builtin_standup``."""
-    try:
-        retarget = importlib.import_module("talos_sts.retarget")
-    except ImportError:
-        retarget = None
-    if retarget is not None:
-        for name in ("demo_trajectory", "default_demonstration", "load_demo"):
-            loader = getattr(retarget, name, None)
-            if not callable(loader):
-                continue
-            try:
-                traj = loader(scene)
-            except Exception as exc:  # a loader of another signature or a missing file
-                log.warning("talos_sts.retarget.%s(scene) failed (%s); trying on", name, exc)
-                continue
-            if isinstance(traj, tuple) and traj:  # (trajectory, human angles, ...)
-                traj = traj[0]
-            if isinstance(traj, JointTrajectory):
-                return traj, f"talos_sts.retarget.{name}"
-    return builtin_standup(scene), "builtin_standup (no retargeted demonstration available)"
+    """The bundled demonstration retargeted onto TALOS (:func:`talos_sts.retarget.demo_trajectory`,
+    the one loader the CLI and the demo use too), and where it came from."""
+    traj, _ = demo_trajectory(scene)
+    return traj, "talos_sts.retarget.demo_trajectory"
 
 
 def sample_weights(problem: StandUpProblem, n: int, seed: int) -> FloatArray:
@@ -668,7 +652,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     print_table(report)
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / "bench.json"
-    path.write_text(json.dumps(report, indent=2, default=float) + "\n")
+    path.write_text(dumps_json(report))  # strict JSON: NaN -> null (talos_sts.io)
     say(f"wrote {path}")
     return 0
 

@@ -278,13 +278,20 @@ def _progress(stream: Any = sys.stderr) -> Any:
 
 
 def load_motion_trajectory(spec: str, scene: TalosScene) -> JointTrajectory:
-    """'builtin', 'demo', a TALOS joint-target CSV, or a human motion file -> targets."""
+    """'builtin', 'demo', a TALOS joint-target CSV, or a human motion file -> targets.
+
+    'demo' is :func:`talos_sts.retarget.demo_trajectory`, the loader the demo and the benchmark
+    use too."""
     from talos_sts.trajectory import builtin_standup, read_trajectory_csv
 
     if spec == "builtin":
         return builtin_standup(scene)
+    if spec == "demo":
+        from talos_sts.retarget import demo_trajectory
+
+        return demo_trajectory(scene)[0]
     path = Path(spec)
-    if spec != "demo" and path.suffix.lower() == ".csv":
+    if path.suffix.lower() == ".csv":
         header = path.read_text().split("\n", 1)[0] if path.exists() else ""
         if "leg_left_4_joint" in header:
             return read_trajectory_csv(path)

@@ -75,7 +75,7 @@ from talos_sts.runs import (
     versions,
     write_run,
 )
-from talos_sts.sagittal import SAGITTAL_ANGLES
+from talos_sts.sagittal import SAGITTAL_ANGLES, sagittal_from_talos_targets
 from talos_sts.scene import SceneConfig, TalosScene, build_scene
 from talos_sts.sim import Simulator
 from talos_sts.standup import StandUpConfig, StandUpProblem
@@ -288,22 +288,8 @@ def talos_sagittal_angles(scene: TalosScene, joints: NDArray[np.float64]) -> dic
     :func:`talos_sts.sagittal.talos_targets_from_sagittal`, with the feet flat.
     """
 
-    def j(name: str) -> NDArray[np.float64]:
-        return np.asarray(joints[:, scene.joint_index(name)], dtype=float)
-
-    hip = -j("leg_left_3_joint")
-    knee = j("leg_left_4_joint")
-    offset = scene.standing_ankle_offset * np.clip(1.0 - knee / (math.pi / 2), 0.0, 1.0)
-    ankle = offset - j("leg_left_5_joint")
-    trunk = j("torso_2_joint") + (ankle - offset - knee + hip)
-    rad = {
-        "ankle": ankle,
-        "knee": knee,
-        "hip": hip,
-        "trunk": trunk,
-        "shoulder": j("arm_left_2_joint"),
-        "elbow": -j("arm_left_4_joint"),
-    }
+    named = {n: joints[:, i] for i, n in enumerate(scene.joint_names)}
+    rad = sagittal_from_talos_targets(named, scene.standing_ankle_offset)
     return {n: np.degrees(rad[n]) for n in SAGITTAL_ANGLES}
 
 
@@ -356,15 +342,10 @@ def _cpu_model() -> str:
     return platform.processor() or platform.machine() or "unknown CPU"
 
 
-def _finite(v: float | np.floating[Any]) -> float | None:
-    f = float(v)
-    return f if math.isfinite(f) else None
-
-
 def _verdict_dict(v: StandVerdict) -> dict[str, Any]:
     d = v.to_dict()
     return {
-        k: (_finite(x) if isinstance(x, (float, np.floating)) else x)
+        k: (outputs.json_float(x) if isinstance(x, (float, np.floating)) else x)
         for k, x in d.items()
         if k != "reasons"
     } | {"reasons": list(v.reasons)}
@@ -387,16 +368,16 @@ def _run_summary(spec: DemoRun, outcome: RunOutcome) -> dict[str, Any]:
         "seed": r.seed,
         "max_evals": spec.max_evals,
         "options": dict(r.options),
-        "fun": _finite(r.fun),
-        "fun0": _finite(outcome.fun0),
-        "terms": {k: _finite(v) for k, v in r.terms.items()},
-        "weights_N": [_finite(v) for v in r.x],
-        "peak_force_N": {"left": _finite(peak[0]), "right": _finite(peak[1])},
-        "peak_time_s": _finite(outcome.peak_time()),
-        "impulse_Ns": {"left": _finite(imp[0]), "right": _finite(imp[1])},
+        "fun": outputs.json_float(r.fun),
+        "fun0": outputs.json_float(outcome.fun0),
+        "terms": {k: outputs.json_float(v) for k, v in r.terms.items()},
+        "weights_N": [outputs.json_float(v) for v in r.x],
+        "peak_force_N": {"left": outputs.json_float(peak[0]), "right": outputs.json_float(peak[1])},
+        "peak_time_s": outputs.json_float(outcome.peak_time()),
+        "impulse_Ns": {"left": outputs.json_float(imp[0]), "right": outputs.json_float(imp[1])},
         "nfev": r.nfev,
         "nit": r.nit,
-        "wall_time_s": _finite(r.wall_time_s),
+        "wall_time_s": outputs.json_float(r.wall_time_s),
         "success": r.success,
         "message": r.message,
         "stood": outcome.verdict.stood,
@@ -479,16 +460,6 @@ def _old_dir(out_dir: Path) -> Path:
     return out_dir.parent / f".{out_dir.name}.old"
 
 
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
 def _tidy_siblings(out_dir: Path) -> None:
     """Undo a swap interrupted between its renames; remove temp folders of dead runs."""
     old = _old_dir(out_dir)
@@ -500,7 +471,7 @@ def _tidy_siblings(out_dir: Path) -> None:
         return
     for p in out_dir.parent.iterdir():
         m = pattern.match(p.name)
-        if m and p.is_dir() and not _pid_alive(int(m.group(1))):
+        if m and p.is_dir() and not outputs.pid_alive(int(m.group(1))):
             log.info("removing %s, left by a run that was killed", p)
             shutil.rmtree(p, ignore_errors=True)
 
@@ -613,8 +584,8 @@ def _build(
         baseline = {
             "stood": base_verdict.stood,
             "reasons": list(base_verdict.reasons),
-            "fun": _finite(base_fun[0]),
-            "terms": {n: _finite(v) for n, v in zip(names, base_terms[0], strict=True)},
+            "fun": outputs.json_float(base_fun[0]),
+            "terms": {n: outputs.json_float(v) for n, v in zip(names, base_terms[0], strict=True)},
             "verdict": _verdict_dict(base_verdict),
         }
         say(

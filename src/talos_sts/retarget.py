@@ -25,15 +25,20 @@ import mujoco
 import numpy as np
 
 from talos_sts.config import check_fields
+from talos_sts.helper import smoothstep5
 from talos_sts.io import dumps_json
 from talos_sts.kinematics import SOLE_HALF_LENGTH, com_ahead_of_soles
 from talos_sts.motion import read_motion
 from talos_sts.motion.processing import ProcessedDemo, ProcessingConfig, process
 from talos_sts.motion.synthetic import demo_path
 from talos_sts.motion.types import JointAngles
-from talos_sts.sagittal import SAGITTAL_ANGLES, talos_targets_from_sagittal
+from talos_sts.sagittal import (
+    SAGITTAL_ANGLES,
+    sagittal_from_talos_targets,
+    talos_targets_from_sagittal,
+)
 from talos_sts.scene import TalosScene
-from talos_sts.trajectory import JointTrajectory, _smoothstep5, held_by_helper
+from talos_sts.trajectory import JointTrajectory, held_by_helper
 
 
 @dataclass(frozen=True)
@@ -72,7 +77,7 @@ def retarget_angles(
     values = np.column_stack([targets[n] for n in names])
     seated = scene.targets_of(scene.seated_qpos)[[scene.joint_index(n) for n in names]]
     if cfg.blend_s > 0:
-        s = _smoothstep5(t / cfg.blend_s)[:, None]
+        s = smoothstep5(t / cfg.blend_s)[:, None]
         values = np.where(t[:, None] < cfg.blend_s, seated * (1 - s) + values * s, values)
     lo, hi = scene.joint_ranges[[scene.joint_index(n) for n in names]].T
     clipped = {
@@ -152,6 +157,8 @@ def retarget_file(
 
 
 def demo_trajectory(scene: TalosScene) -> tuple[JointTrajectory, JointAngles]:
+    """The bundled demonstration retargeted onto ``scene``: (TALOS targets, human angles). The
+    one way the demonstration is loaded (CLI ``--motion demo``, the demo, the benchmark)."""
     res = retarget_file("demo", scene)
     return res.trajectory, res.human
 
@@ -171,11 +178,11 @@ def write_retarget(res: Retargeted, scene: TalosScene, out: Path) -> list[Path]:
     from talos_sts import io
 
     with io.defer_interrupts(), io.ResultSet(out, own=RETARGET_FILES) as rs:
-        _write_retarget_files(res, rs.staging)
+        _write_retarget_files(res, rs.staging, scene.standing_ankle_offset)
     return [Path(out) / name for name in RETARGET_FILES]
 
 
-def _write_retarget_files(res: Retargeted, out: Path) -> list[Path]:
+def _write_retarget_files(res: Retargeted, out: Path, ankle_offset: float) -> list[Path]:
     from talos_sts.plots import plot_angles
 
     files = [out / "human_angles.csv", out / "talos_targets.csv", out / "retarget.npz"]
@@ -196,14 +203,11 @@ def _write_retarget_files(res: Retargeted, out: Path) -> list[Path]:
         n: np.degrees(np.interp(tr.time - tr.time[0] - 0.0, res.human.time, getattr(res.human, n)))
         for n in SAGITTAL_ANGLES
     }
-    talos = {
-        "ankle": -np.degrees(tr.values[:, tr.joint_names.index("leg_left_5_joint")]),
-        "knee": np.degrees(tr.values[:, tr.joint_names.index("leg_left_4_joint")]),
-        "hip": -np.degrees(tr.values[:, tr.joint_names.index("leg_left_3_joint")]),
-        "trunk": np.degrees(tr.values[:, tr.joint_names.index("torso_2_joint")]),
-        "shoulder": np.degrees(tr.values[:, tr.joint_names.index("arm_left_2_joint")]),
-        "elbow": -np.degrees(tr.values[:, tr.joint_names.index("arm_left_4_joint")]),
-    }
+    # TALOS's targets as human angles: the inverse of the retargeting's mapping (ankle offset
+    # and pelvis pitch included), so equal curves mean a faithful retarget.
+    named = {n: tr.values[:, i] for i, n in enumerate(tr.joint_names)}
+    rad = sagittal_from_talos_targets(named, ankle_offset)
+    talos = {n: np.degrees(rad[n]) for n in SAGITTAL_ANGLES}
     files.append(
         plot_angles(
             tr.time, {"human [deg]": human, "TALOS target [deg]": talos}, out / "retarget.png"

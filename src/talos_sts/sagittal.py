@@ -20,6 +20,7 @@ human's lean must come mostly from the hips (TALOS's torso pitch stops at 45 deg
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -50,7 +51,7 @@ def talos_targets_from_sagittal(
     a, k, h, tr, s, e = (
         np.asarray(v, dtype=float) for v in (ankle, knee, hip, trunk, shoulder, elbow)
     )
-    offset = ankle_offset * np.clip(1.0 - k / (math.pi / 2), 0.0, 1.0)
+    offset = _scaled_offset(ankle_offset, k)
     pelvis_pitch = a - offset - k + h
     out: dict[str, NDArray[np.float64]] = {}
     for side in ("left", "right"):
@@ -68,3 +69,37 @@ def talos_targets_from_sagittal(
     out["arm_right_3_joint"] = -half_pi
     out["arm_right_4_joint"] = -e
     return out
+
+
+def _scaled_offset(ankle_offset: float, knee: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The ankle offset scaled by the knee's extension (see talos_targets_from_sagittal)."""
+    return ankle_offset * np.clip(1.0 - knee / (math.pi / 2), 0.0, 1.0)
+
+
+def sagittal_from_talos_targets(
+    joints: Mapping[str, ArrayLike], ankle_offset: float = 0.0
+) -> dict[str, NDArray[np.float64]]:
+    """Human sagittal angles [rad] (:data:`SAGITTAL_ANGLES`) from TALOS joint angles [rad]: the
+    inverse of :func:`talos_targets_from_sagittal` with the same ``ankle_offset``.
+
+    ``joints`` maps joint names to arrays (T,) or (); the left side's ``leg_left_3..5``,
+    ``torso_2``, ``arm_left_2`` and ``arm_left_4`` are read (the mapping is symmetric). The
+    trunk's lean adds the pelvis's pitch, which the feet-flat legs set, to the torso joint.
+    """
+
+    def j(name: str) -> NDArray[np.float64]:
+        return np.asarray(joints[name], dtype=float)
+
+    hip = -j("leg_left_3_joint")
+    knee = j("leg_left_4_joint")
+    offset = _scaled_offset(ankle_offset, knee)
+    ankle = offset - j("leg_left_5_joint")
+    trunk = j("torso_2_joint") + (ankle - offset - knee + hip)
+    return {
+        "ankle": ankle,
+        "knee": knee,
+        "hip": hip,
+        "trunk": trunk,
+        "shoulder": j("arm_left_2_joint"),
+        "elbow": -j("arm_left_4_joint"),
+    }
