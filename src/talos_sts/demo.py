@@ -189,7 +189,7 @@ class DemoBudget:
     video_size: tuple[int, int] = (640, 360)
     pose_size: tuple[int, int] = (640, 480)
     filmstrip_frames: int = 6
-    filmstrip_tile: tuple[int, int] = (240, 360)
+    filmstrip_tile: tuple[int, int] = (400, 360)  # wide: the pull arrows reach ahead of the hands
     shadows: bool = True
     progress_every_s: float = 2.0
     robustness: bool = True
@@ -228,7 +228,7 @@ class DemoBudget:
             video_fps=15.0,
             video_size=(480, 272),
             pose_size=(480, 360),
-            filmstrip_tile=(200, 300),
+            filmstrip_tile=(300, 270),
             shadows=False,
         )
 
@@ -439,8 +439,8 @@ def _with_start(
     return np.vstack([scene.seated_qpos[None], qpos]), np.concatenate([[0.0], t])
 
 
-#: Arrows of the pull in the renders: this many metres per newton (1 m for 250 N).
-ARROW_M_PER_N = 1.0 / 250.0
+#: Arrows of the pull in the renders: this many metres per newton (1 m for 100 N).
+ARROW_M_PER_N = 1.0 / 100.0
 
 
 def pull_arrows(scene: TalosScene, outcome: RunOutcome) -> NDArray[np.float64]:

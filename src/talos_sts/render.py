@@ -386,7 +386,7 @@ def _add_arrows(scn: Any, arrows: NDArray[np.float64]) -> None:
         mujoco.mjv_initGeom(
             g, mujoco.mjtGeom.mjGEOM_ARROW, np.zeros(3), np.zeros(3), np.eye(3).ravel(), ARROW_RGBA
         )
-        mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_ARROW, 0.015, start, start + vec)
+        mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_ARROW, 0.025, start, start + vec)
         scn.ngeom += 1
 
 
