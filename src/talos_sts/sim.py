@@ -16,13 +16,24 @@ chunk's full physics state with the solver's warm start cleared (``mujoco.rollou
 warm start from its own output); the serial reference does the same, so both agree. Every
 caller of :meth:`Simulator.rollout` (the stand-up problem, the robustness replays, the CLI) gets
 the controller with the scene.
+
+With an early stop (``rollout(..., early_stop=...)``, :mod:`talos_sts.early_stop`) the same
+chunk loop runs (open loop too, in chunks of ``early_stop.chunk_steps``) and drops the rollouts
+in which TALOS is down from the remaining chunks; their series hold their last values. Open
+loop, every rollout of a chunk is then its own ``mujoco.rollout`` call (a Python thread per
+core, the GIL released in C) that starts from MuJoCo's warm start at the end of its previous
+chunk, so a rollout that is never dropped is, bit for bit, the one-call rollout.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import mujoco
 import mujoco.rollout
@@ -33,6 +44,9 @@ from talos_sts.balance import BalanceController, planned_com_x
 from talos_sts.errors import SimulationError, TrajectoryError
 from talos_sts.io import route_mujoco_warnings
 from talos_sts.scene import TalosScene
+
+if TYPE_CHECKING:
+    from talos_sts.early_stop import EarlyStop
 
 log = logging.getLogger(__name__)
 route_mujoco_warnings()  # to logging, not MUJOCO_LOG.TXT in the current folder (keeps a user's)
@@ -53,7 +67,9 @@ class RolloutResult:
 
     ``time`` (T,) [s] after each step; ``sensordata`` (N, T, nsensordata); ``qpos`` (N, T, nq);
     ``qvel`` (N, T, nv); ``ctrl`` (N, T, nu) as applied. ``diverged`` (N,) marks rollouts whose
-    state went non-finite or exploded (their series are not meaningful).
+    state went non-finite or exploded (their series are not meaningful). ``stopped_at`` (N,),
+    only with an early stop: the step from which a rollout's series hold their last values
+    (T: simulated fully).
     """
 
     time: NDArray[np.float64]
@@ -62,6 +78,7 @@ class RolloutResult:
     qvel: NDArray[np.float64]
     ctrl: NDArray[np.float64]
     diverged: NDArray[np.bool_]
+    stopped_at: NDArray[np.int64] | None = None
 
     @property
     def n(self) -> int:
@@ -77,7 +94,15 @@ class RolloutResult:
             self.qvel[s],
             self.ctrl[s],
             self.diverged[s],
+            None if self.stopped_at is None else self.stopped_at[s],
         )
+
+    @property
+    def early_stopped(self) -> NDArray[np.bool_]:
+        """(N,): which rollouts an early stop dropped before their last step."""
+        if self.stopped_at is None:
+            return np.zeros(self.n, dtype=bool)
+        return np.asarray(self.stopped_at < self.time.size)
 
 
 def default_threads() -> int:
@@ -105,6 +130,9 @@ class Simulator:
         balance = scene.config.balance
         self.balance = BalanceController.of(scene, balance) if balance.on else None
         self._ref_cache: tuple[bytes, NDArray[np.float64]] | None = None
+        # Open-loop chunks of an early stop: one rollout per call, a worker thread per core.
+        self._local = threading.local()
+        self._workers: ThreadPoolExecutor | None = None
 
     def com_reference(self, joint_targets: NDArray[np.float64]) -> NDArray[np.float64]:
         """The plan's CoM x [m] relative to the soles' middle at the first step of every chunk
@@ -139,6 +167,9 @@ class Simulator:
 
     def close(self) -> None:
         self._pool.close()
+        if self._workers is not None:
+            self._workers.shutdown()
+            self._workers = None
 
     def __enter__(self) -> Simulator:
         return self
@@ -187,6 +218,7 @@ class Simulator:
         joint_targets: NDArray[np.float64],
         hand_force: NDArray[np.float64],
         initial_state: NDArray[np.float64] | None = None,
+        early_stop: EarlyStop | None = None,
     ) -> RolloutResult:
         """Batched rollouts: one per candidate pull, all in C threads.
 
@@ -194,13 +226,15 @@ class Simulator:
             joint_targets: (T, n_joints) position targets [rad], one row per step.
             hand_force: (N, T, 2) or (T, 2) pull magnitude [N] per hand (left, right).
             initial_state: (nstate,) full physics state; default: seated at rest.
+            early_stop: drop the rollouts in which TALOS is down (:mod:`talos_sts.early_stop`);
+                default: every rollout runs to the end.
         """
         ctrl = self.controls(joint_targets, hand_force)
         state0 = self.initial_state() if initial_state is None else initial_state
         n = ctrl.shape[0]
         full, spec = self._with_mocap(ctrl, joint_targets)
-        if self.balance is not None:
-            return self._rollout_balanced(full, spec, state0, joint_targets)
+        if self.balance is not None or early_stop is not None:
+            return self._rollout_chunked(full, spec, state0, joint_targets, early_stop)
         state, sens = self._pool.rollout(
             self.model,
             self._datas,
@@ -210,39 +244,111 @@ class Simulator:
         )
         return self._result(state, sens, ctrl)
 
-    def _rollout_balanced(
+    def _rollout_chunked(
         self,
         full: NDArray[np.float64],
         spec: mujoco.mjtState,
         state0: NDArray[np.float64],
         joint_targets: NDArray[np.float64],
+        early_stop: EarlyStop | None = None,
     ) -> RolloutResult:
-        """Chunked rollouts with the balance controller (see the module docstring)."""
-        assert self.balance is not None
+        """Chunked rollouts: with the balance controller and/or an early stop (see the module
+        docstring)."""
         ctl = self.balance
-        L = ctl.config.chunk_steps
+        if ctl is not None:
+            L = ctl.config.chunk_steps
+        else:
+            assert early_stop is not None
+            L = early_stop.chunk_steps
         n, t, _ = full.shape
-        ref = self.com_reference(joint_targets)
+        ref = self.com_reference(joint_targets) if ctl is not None else None
         applied = full.copy()
-        cols = ctl.columns
         state = np.empty((n, t, self._nstate))
         sens = np.empty((n, t, self.model.nsensordata))
         x0 = np.broadcast_to(state0, (n, state0.size)).copy()
+        # Open loop: MuJoCo's warm start carried from chunk to chunk (one call's physics).
+        warm = np.zeros((n, self.model.nv)) if ctl is None else None
+        live = np.ones(n, dtype=bool)
+        stopped_at = np.full(n, t, dtype=np.int64)
+        dt = self.model.opt.timestep
         for c, k0 in enumerate(range(0, t, L)):
             k1 = min(k0 + L, t)
-            if c:
+            if ctl is not None and ref is not None and c:
+                cols = ctl.columns
                 applied[:, k0:k1, cols] += ctl.correction(sens[:, k0 - 1], float(ref[c]))[:, None]
-            st, sd = self._pool.rollout(
+            rows, held = np.flatnonzero(live), np.flatnonzero(~live)
+            if rows.size:
+                ctrl = np.ascontiguousarray(applied[rows, k0:k1])
+                st, sd = self._chunk(np.ascontiguousarray(x0[rows]), ctrl, spec, warm, rows)
+                state[rows, k0:k1] = st
+                sens[rows, k0:k1] = sd
+                x0[rows] = st[:, -1]
+            if held.size:  # dropped: hold the last state, sensors and controls; time runs on
+                clock = (
+                    state[rows[0], k0:k1, 0]
+                    if rows.size
+                    else state[held[0], k0 - 1, 0] + dt * np.arange(1, k1 - k0 + 1)
+                )
+                state[held, k0:k1] = x0[held, None]
+                state[held, k0:k1, 0] = clock
+                sens[held, k0:k1] = sens[held, k0 - 1, None]
+                applied[held, k0:k1] = applied[held, k0 - 1, None]
+            if early_stop is not None and k1 < t and k1 > early_stop.after_step:
+                down = live & early_stop.down(self.scene, sens[:, k1 - 1])
+                stopped_at[down] = k1
+                live &= ~down
+        result = self._result(state, sens, applied[:, :, : self.scene.nu])
+        if early_stop is None:
+            return result
+        return dataclasses.replace(result, stopped_at=stopped_at)
+
+    def _chunk(
+        self,
+        x0: NDArray[np.float64],
+        ctrl: NDArray[np.float64],
+        spec: mujoco.mjtState,
+        warm: NDArray[np.float64] | None,
+        rows: NDArray[np.intp],
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """One chunk of the rollouts ``rows``: states and sensors (len(rows), L, ...).
+
+        ``warm`` None (the balance controller's chunks): one batched call on the thread pool,
+        the warm start cleared. Else (nbatch, nv), the warm start of every rollout of the batch,
+        updated: each rollout is one call starting from its own.
+        """
+        if warm is None:
+            st, sd = self._pool.rollout(self.model, self._datas, x0, ctrl, control_spec=spec)
+            return st, sd
+        out_state = np.empty((rows.size, ctrl.shape[1], self._nstate))
+        out_sens = np.empty((rows.size, ctrl.shape[1], self.model.nsensordata))
+        w = warm
+
+        def one(j: int) -> None:
+            local = self._local
+            if not hasattr(local, "data"):
+                local.data = mujoco.MjData(self.model)
+                local.pool = mujoco.rollout.Rollout(nthread=0)
+            d, i = local.data, rows[j]
+            local.pool.rollout(
                 self.model,
-                self._datas,
-                x0,
-                np.ascontiguousarray(applied[:, k0:k1]),
+                d,
+                x0[j : j + 1],
+                ctrl[j : j + 1],
                 control_spec=spec,
+                initial_warmstart=w[i : i + 1],
+                state=out_state[j : j + 1],
+                sensordata=out_sens[j : j + 1],
             )
-            state[:, k0:k1] = st
-            sens[:, k0:k1] = sd
-            x0 = np.ascontiguousarray(st[:, -1])
-        return self._result(state, sens, applied[:, :, : self.scene.nu])
+            w[i] = d.qacc_warmstart
+
+        if self.nthread == 1 or rows.size == 1:
+            for j in range(rows.size):
+                one(j)
+        else:
+            if self._workers is None:
+                self._workers = ThreadPoolExecutor(self.nthread, thread_name_prefix="talos-sim")
+            list(self._workers.map(one, range(rows.size)))
+        return out_state, out_sens
 
     def rollout_serial(
         self,

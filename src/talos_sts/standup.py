@@ -7,6 +7,10 @@ Phase: x = t / T_motion over the motion (0 at its start, 1 at its end), held at 
 simulation goes on for ``settle_s`` seconds afterwards, so the final stance is judged too. The
 pull is Φ(x) w throughout, so after the motion it stays at its x = 1 value (the helper keeps
 holding the hands); the head and torso terms make a pull that topples TALOS costly.
+
+``early_stop`` (off by default): ``evaluate`` drops a candidate from the batch once TALOS is
+down and scores it J on its held series plus a penalty growing with how early it fell
+(:mod:`talos_sts.early_stop`); ``simulate`` (the verdict's rollout) always runs in full.
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ from talos_sts.costs import (
     total_cost,
     weights_term,
 )
+from talos_sts.early_stop import EarlyStop, early_stop_penalty
 from talos_sts.errors import ConfigError
 from talos_sts.optimize.problem import BatchProblem, Evaluation
 from talos_sts.rbf import RBFBasis
@@ -66,6 +71,8 @@ class StandUpConfig:
     pull_scales: tuple[float, ...] = (1.0,)
     pull_shifts_s: tuple[float, ...] = (0.0,)
     robust: str = "mean"
+    # Simulate less (talos_sts.early_stop): a candidate whose TALOS is down stops early.
+    early_stop: bool = False
 
     def __post_init__(self) -> None:
         check_fields(self)  # finite and within talos_sts.config.RANGES["StandUpConfig"]
@@ -154,6 +161,11 @@ class StandUpProblem(BatchProblem):
             self.A_ub = np.vstack(blocks)
             self.b_ub = np.full(self.A_ub.shape[0], cfg.peak_force_limit)
         self._initial_state = self.sim.initial_state()
+        self.early_stop = EarlyStop.of(scene) if cfg.early_stop else None
+        # Of the last evaluate: the step each rollout stopped at (early stop only); and the
+        # steps simulated by every evaluate so far (the early stop's saving, for benchmarks).
+        self.last_stopped_at: NDArray[np.int64] | None = None
+        self.steps_simulated = 0
 
     def hand_force(self, X: NDArray[np.float64]) -> NDArray[np.float64]:
         """Pull per step and hand (n, T, 2) [N] for weights X (n, dim); clipped at 0 N."""
@@ -190,6 +202,7 @@ class StandUpProblem(BatchProblem):
         return w, rms
 
     def simulate(self, X: NDArray[np.float64]) -> RolloutResult:
+        """Full rollouts of pulls X (n, dim), never stopped early (the verdict's)."""
         return self.sim.rollout(self.targets, self.hand_force(X), self._initial_state)
 
     def terms_of(self, X: NDArray[np.float64], result: RolloutResult) -> NDArray[np.float64]:
@@ -227,9 +240,17 @@ class StandUpProblem(BatchProblem):
             for f in self.hand_force(X)
             for scale, shift in variants
         ]
-        result = self.sim.rollout(self.targets, np.stack(pulls), self._initial_state)
+        result = self.sim.rollout(
+            self.targets, np.stack(pulls), self._initial_state, early_stop=self.early_stop
+        )
+        self.last_stopped_at = result.stopped_at
+        self.steps_simulated += (
+            n * k * self.n_steps if result.stopped_at is None else int(result.stopped_at.sum())
+        )
         Xk = np.repeat(X, k, axis=0)
         fun, weighted = total_cost(self.terms_of(Xk, result), self.config.k)
+        if result.stopped_at is not None:  # J on the held series + the early-stop penalty
+            fun = fun + early_stop_penalty(result.stopped_at, self.n_steps)
         # A diverged rollout is scored NaN: the solvers' recorder turns it into a large finite
         # penalty and counts it, so a run never crashes on one.
         fun = np.where(result.diverged, np.nan, fun).reshape(n, k)

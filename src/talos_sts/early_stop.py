@@ -1,0 +1,76 @@
+"""Simulate less: stop the rollouts of candidate pulls that have clearly failed.
+
+With ``problem.early_stop = true`` the stand-up problem's batch is rolled forward in chunks
+(:meth:`talos_sts.sim.Simulator.rollout`, the balance controller's chunk loop) and at the end of
+every chunk a rollout in which TALOS is down is dropped from the batch for the remaining
+chunks. Down: the head more than ``head_drop_m`` (0.3 m) below its seated height, or the base
+tilted more than ``max_tilt_deg`` (60 degrees) from vertical. The retargeted demonstration's own
+plan keeps the head above 1.04 m (seated: 1.09 m) and the base within 19 degrees, so a rollout
+that follows it never trips either threshold, seated or rising. A rollout whose state went
+non-finite is dropped too (it is scored as diverged anyway).
+
+A dropped rollout's remaining steps hold its last state, sensors and controls (the time runs
+on), so the arrays keep their (N, T, ...) shapes and ``RolloutResult.stopped_at`` marks it.
+Its cost (:func:`early_stop_penalty`): J computed as usual on the held series, plus
+``EARLY_STOP_PENALTY`` times the fraction of the rollout that was skipped, so of two equal
+held costs the one that failed later ranks better. Both parts are finite and deterministic
+(the same X gives the same J). A rollout that is never dropped is simulated fully and its
+series, and J, are those of the rollout without early stop, bit for bit (open loop the chunks
+carry MuJoCo's warm start over; with the balance controller the chunks are the controller's).
+
+The verdict of a best pull is always judged on a full rollout: ``StandUpProblem.simulate`` and
+the robustness replays never stop early; only ``StandUpProblem.evaluate`` (the solvers) does.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from talos_sts.verdict import tilt_deg
+
+if TYPE_CHECKING:
+    from talos_sts.scene import TalosScene
+
+#: J added per unit fraction of the rollout skipped by an early stop (the order of the J of a
+#: candidate that falls in the default scenario, 1e4).
+EARLY_STOP_PENALTY = 1.0e4
+
+
+@dataclass(frozen=True)
+class EarlyStop:
+    """When a rollout is down and dropped from the batch (see the module docstring).
+
+    ``head_z_min`` [m]: down when the head is below it (the problem sets it to the seated head
+    height less ``head_drop_m``); ``max_tilt_deg``: down when the base tilts more;
+    ``chunk_steps``: the check period of an open-loop rollout (with the balance controller, its
+    own ``chunk_steps``); ``after_step``: no check before this step.
+    """
+
+    head_z_min: float
+    max_tilt_deg: float = 60.0
+    chunk_steps: int = 50
+    after_step: int = 0
+
+    @classmethod
+    def of(cls, scene: TalosScene, head_drop_m: float = 0.3) -> EarlyStop:
+        """The default thresholds for ``scene``: head ``head_drop_m`` below its seated height."""
+        return cls(head_z_min=float(scene.head_pos_at(scene.seated_qpos)[2]) - head_drop_m)
+
+    def down(self, scene: TalosScene, sensors: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """For sensor rows (N, nsensordata): is TALOS down (or the state non-finite)? (N,)"""
+        head_z = scene.sensor(sensors, "head_pos")[:, 2]
+        tilt = tilt_deg(scene.sensor(sensors, "base_quat"))
+        with np.errstate(invalid="ignore"):
+            fallen = (head_z < self.head_z_min) | (tilt > self.max_tilt_deg)
+        return np.asarray(fallen | ~np.all(np.isfinite(sensors), axis=1))
+
+
+def early_stop_penalty(stopped_at: NDArray[np.int64], n_steps: int) -> NDArray[np.float64]:
+    """The cost added to a rollout stopped at step ``stopped_at`` of ``n_steps`` (N,): 0 for one
+    simulated fully (``stopped_at == n_steps``), growing linearly the earlier it stopped."""
+    skipped = (n_steps - np.asarray(stopped_at, dtype=float)) / max(1, n_steps)
+    return EARLY_STOP_PENALTY * np.clip(skipped, 0.0, 1.0)
