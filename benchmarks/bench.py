@@ -11,6 +11,8 @@ Measures, on ``build_scene(SceneConfig())`` and the default demonstration:
   evaluated per step in Python, ``data.ctrl`` set every step;
 * end-to-end: SLSQP at m = 6 to convergence and the GA with 3,000 evaluations, beside the
   paper's 41 s (fmincon) and 4,922 s (GA) on an i7;
+* early stop (``problem.early_stop``): the same GA run with fallen candidates stopped early,
+  its steps simulated, best J and wall time beside the full rollouts' (``ga_3000_*``);
 * scaling: evaluation time vs simulated duration and vs the RBF count m.
 
 Writes ``bench.json`` into ``--out`` (default ``$BENCH_OUT`` or ``results/bench``) and prints a
@@ -65,6 +67,9 @@ TARGETS: tuple[tuple[str, str, float], ...] = (
     ("ratio_to_ceiling", ">=", 0.9),
     ("slsqp_m6_wall_s", "<=", 4.0),
     ("ga_3000_wall_s", "<=", 60.0),
+    # the early stop's alternative target: at most half the steps, best J within 5 %
+    ("ga_3000_steps_ratio", "<=", 0.5),
+    ("ga_3000_best_J_ratio", "<=", 1.05),
     ("speedup_vs_naive", ">=", 5.0),
 )
 
@@ -361,10 +366,7 @@ def bench_end_to_end(problem: StandUpProblem, plan: Plan, seed: int) -> dict[str
     slsqp_opts: dict[str, Any] = {}
     if plan.slsqp_maxiter is not None:
         slsqp_opts["maxiter"] = plan.slsqp_maxiter
-    # no stall stop: the GA spends the whole budget, as the paper's did
-    ga_opts: dict[str, Any] = {"stall_generations": None, "max_gen": 100_000}
-    if plan.quick:
-        ga_opts["pop_size"] = 20
+    ga_opts = ga_options(plan)  # no stall stop: the GA spends the whole budget, as the paper's
     runs: list[tuple[str, str, int, dict[str, Any], float]] = [
         ("slsqp_m6", "slsqp", plan.slsqp_max_evals, slsqp_opts, PAPER_FMINCON_S),
         # supplementary: every line-search point evaluated with its gradient neighbours
@@ -378,28 +380,68 @@ def bench_end_to_end(problem: StandUpProblem, plan: Plan, seed: int) -> dict[str
         ("ga", "ga", plan.ga_evals, ga_opts, PAPER_GA_S),
     ]
     for key, solver, max_evals, opts, paper_s in runs:
-        t0 = time.perf_counter()
-        res = minimize(problem, solver, seed=seed, max_evals=max_evals, options=opts)
-        wall = time.perf_counter() - t0
-        out[key] = {
-            "solver": solver,
-            "wall_s": wall,
-            "solver_wall_time_s": res.wall_time_s,
-            "fun": res.fun,
-            "fun0": res.fun0,
-            "nfev": res.nfev,
-            "nit": res.nit,
-            "success": res.success,
-            "message": res.message,
-            "max_evals": max_evals,
-            "options": opts,
-            "ms_per_eval": 1e3 * wall / max(1, res.nfev),
-            "paper_s": paper_s,
-            "speedup_vs_paper": paper_s / wall,
-            "x": [float(v) for v in res.x],
-            **_convergence(res.history.nfev, res.history.best_fun, res.history.time_s),
-        }
+        out[key] = _solve(problem, solver, max_evals, opts, paper_s, seed)
     return out
+
+
+def ga_options(plan: Plan) -> dict[str, Any]:
+    """The end-to-end GA's options: no stall stop, the GA spends the whole budget."""
+    opts: dict[str, Any] = {"stall_generations": None, "max_gen": 100_000}
+    if plan.quick:
+        opts["pop_size"] = 20
+    return opts
+
+
+def bench_early_stop(
+    problem: StandUpProblem, plan: Plan, seed: int, full: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    """The GA of the end-to-end section with ``early_stop`` on, beside the GA with full
+    rollouts (``full``: that section's run, else run here): steps simulated, best J, wall time.
+    Both runs use the same simulator and seed."""
+    if full is None:
+        full = _solve(problem, "ga", plan.ga_evals, ga_options(plan), PAPER_GA_S, seed)
+    cfg = dataclasses.replace(problem.config, early_stop=True)
+    early = StandUpProblem(problem.scene, problem.trajectory, cfg, sim=problem.sim)
+    stopped = _solve(early, "ga", plan.ga_evals, ga_options(plan), PAPER_GA_S, seed)
+    out: dict[str, Any] = {"full": full, "early_stop": stopped}
+    out["steps_ratio"] = stopped["steps_simulated"] / max(1, full["steps_simulated"])
+    out["best_J_ratio"] = stopped["fun"] / full["fun"] if full["fun"] else None
+    out["wall_ratio"] = stopped["wall_s"] / full["wall_s"]
+    return out
+
+
+def _solve(
+    problem: StandUpProblem,
+    solver: str,
+    max_evals: int,
+    opts: dict[str, Any],
+    paper_s: float,
+    seed: int,
+) -> dict[str, Any]:
+    """One solver run timed, with the steps the problem simulated in it."""
+    steps0 = problem.steps_simulated
+    t0 = time.perf_counter()
+    res = minimize(problem, solver, seed=seed, max_evals=max_evals, options=opts)
+    wall = time.perf_counter() - t0
+    return {
+        "solver": solver,
+        "wall_s": wall,
+        "solver_wall_time_s": res.wall_time_s,
+        "fun": res.fun,
+        "fun0": res.fun0,
+        "nfev": res.nfev,
+        "nit": res.nit,
+        "success": res.success,
+        "message": res.message,
+        "max_evals": max_evals,
+        "options": opts,
+        "ms_per_eval": 1e3 * wall / max(1, res.nfev),
+        "paper_s": paper_s,
+        "speedup_vs_paper": paper_s / wall,
+        "x": [float(v) for v in res.x],
+        "steps_simulated": problem.steps_simulated - steps0,
+        **_convergence(res.history.nfev, res.history.best_fun, res.history.time_s),
+    }
 
 
 def _convergence(nfev: NDArray[Any], best: FloatArray, t: FloatArray) -> dict[str, Any]:
@@ -456,7 +498,7 @@ def targets_of(flat: dict[str, Any], quick: bool) -> dict[str, Any]:
     for key, op, threshold in TARGETS:
         value = flat.get(key)
         met = None
-        comparable = not (quick and key in ("slsqp_m6_wall_s", "ga_3000_wall_s"))
+        comparable = not (quick and key.startswith(("slsqp_m6_", "ga_3000_")))
         if comparable and isinstance(value, (int, float)):
             met = bool(value >= threshold) if op == ">=" else bool(value <= threshold)
         out[key] = {"target": f"{op} {threshold:g}", "value": value, "met": met}
@@ -524,6 +566,17 @@ def print_table(report: dict[str, Any]) -> None:
                 f"nfev {e['nfev']}, nit {e['nit']}, within 1 % of J after "
                 f"{e['nfev_to_1pct']} evals / {_fmt(e['time_to_1pct_s'])} s; "
                 f"paper {_fmt(e['paper_s'])} s",
+            )
+        )
+    es = report.get("early_stop")
+    if es:
+        e = es["early_stop"]
+        rows.append(
+            (
+                "ga with early stop",
+                f"{_fmt(e['wall_s'])} s, J={e['fun']:.4g}",
+                f"steps {_fmt(e['steps_simulated'])} of {_fmt(es['full']['steps_simulated'])} "
+                f"full ({es['steps_ratio']:.2f}); best J ratio {_fmt(es['best_J_ratio'])}",
             )
         )
     sc = report.get("scaling", {})
@@ -628,8 +681,20 @@ def main(argv: Sequence[str] | None = None) -> int:
             flat["ga_3000_wall_s"] = e2e["ga"]["wall_s"]
             flat["ga_3000_fun"] = e2e["ga"]["fun"]
             flat["ga_3000_nfev"] = e2e["ga"]["nfev"]
+            say("early stop: the GA with fallen candidates stopped early")
+            es = bench_early_stop(problem, plan, args.seed, full=e2e["ga"])
+            report["early_stop"] = es
+            flat["ga_3000_steps_full"] = es["full"]["steps_simulated"]
+            flat["ga_3000_steps_simulated"] = es["early_stop"]["steps_simulated"]
+            flat["ga_3000_steps_ratio"] = es["steps_ratio"]
+            flat["ga_3000_best_J_full"] = es["full"]["fun"]
+            flat["ga_3000_best_J_early_stop"] = es["early_stop"]["fun"]
+            flat["ga_3000_best_J_ratio"] = es["best_J_ratio"]
+            flat["ga_3000_wall_s_full"] = es["full"]["wall_s"]
+            flat["ga_3000_wall_s_early_stop"] = es["early_stop"]["wall_s"]
         else:
-            for k in ("slsqp_m6_wall_s", "slsqp_m6_fun", "ga_3000_wall_s", "ga_3000_fun"):
+            skipped = ("slsqp_m6_wall_s", "slsqp_m6_fun", "ga_3000_wall_s", "ga_3000_fun")
+            for k in (*skipped, "ga_3000_steps_ratio", "ga_3000_best_J_ratio"):
                 flat[k] = None
         if not args.no_scaling:
             say("scaling: duration and m")

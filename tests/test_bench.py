@@ -18,6 +18,12 @@ REQUIRED = (
     "slsqp_m6_fun",
     "ga_3000_wall_s",
     "ga_3000_fun",
+    "ga_3000_steps_full",
+    "ga_3000_steps_simulated",
+    "ga_3000_best_J_full",
+    "ga_3000_best_J_early_stop",
+    "ga_3000_wall_s_full",
+    "ga_3000_wall_s_early_stop",
     "cpu_count",
 )
 
@@ -37,5 +43,6 @@ def test_bench_quick_writes_bench_json_with_every_required_key(tmp_path: Path) -
     missing = [k for k in REQUIRED if k not in report]
     assert not missing, missing
     assert all(report[k] > 0 for k in REQUIRED)
+    assert report["ga_3000_steps_simulated"] <= report["ga_3000_steps_full"]
     assert set(report["targets"]) >= {"ratio_to_ceiling", "speedup_vs_naive"}
     assert "ratio_to_ceiling" in proc.stdout  # the printed table
