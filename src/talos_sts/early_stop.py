@@ -30,7 +30,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from talos_sts.verdict import tilt_deg
+from talos_sts.kinematics import tilt_deg
 
 if TYPE_CHECKING:
     from talos_sts.scene import TalosScene

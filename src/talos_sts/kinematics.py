@@ -25,6 +25,13 @@ SOLE_HALF_LENGTH = 0.1105  # [m] half the length of the sole boxes (talos_sts.sc
 SHOULDER_FLEXION_SIGN = {"arm_left_2_joint": 1.0, "arm_right_2_joint": -1.0}
 
 
+def tilt_deg(base_quat: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Tilt of the base's z axis from vertical [deg] for quaternions (..., 4) (w, x, y, z)."""
+    x, y = base_quat[..., 1], base_quat[..., 2]
+    zz = np.clip(1.0 - 2.0 * (x * x + y * y), -1.0, 1.0)
+    return np.degrees(np.arccos(zz))
+
+
 def pose_qpos(model: mujoco.MjModel, targets: Mapping[str, float]) -> NDArray[np.float64]:
     """qpos (nq,) with the given joint angles [rad] (clipped to their ranges) and the base
     pitched so that the soles are flat (not yet placed on the floor)."""

@@ -16,7 +16,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from talos_sts.errors import ConfigError
-from talos_sts.kinematics import SIDES, SOLE_HALF_LENGTH
+from talos_sts.kinematics import (
+    SIDES,
+    SOLE_HALF_LENGTH,
+    tilt_deg,  # re-exported: verdict.tilt_deg is public
+)
 from talos_sts.scene import TalosScene
 from talos_sts.sim import RolloutResult, Simulator
 
@@ -50,13 +54,6 @@ class StandVerdict:
 
     def to_dict(self) -> dict[str, object]:
         return asdict(self)
-
-
-def tilt_deg(base_quat: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Tilt of the base's z axis from vertical [deg] for quaternions (..., 4) (w, x, y, z)."""
-    x, y = base_quat[..., 1], base_quat[..., 2]
-    zz = np.clip(1.0 - 2.0 * (x * x + y * y), -1.0, 1.0)
-    return np.degrees(np.arccos(zz))
 
 
 def foot_pitch(xaxis: NDArray[np.float64]) -> NDArray[np.float64]:
