@@ -68,3 +68,17 @@ def test_force_csv_round_trips_and_is_zero_outside_its_span(tmp_path):
 def test_negative_pull_is_rejected():
     with pytest.raises(TrajectoryError, match="negative"):
         ForceProfile(np.array([0.0]), np.array([[-1.0, 0.0]]))
+
+
+def test_a_pull_above_the_actuator_range_or_outside_the_motion_is_refused_not_changed():
+    from talos_sts.errors import TrajectoryError
+    from talos_sts.trajectory import ForceProfile
+
+    times = (np.arange(1, 2001) * 0.002).astype(np.float64)  # 4 s
+    big = ForceProfile(np.array([0.0, 1.0]), np.full((2, 2), 700.0), source="big.csv")
+    with pytest.raises(TrajectoryError, match=r"peaks at 700 N.*0\.\.600 N"):
+        big.check_applicable(times, 600.0)
+    late = ForceProfile(np.array([50.0, 60.0]), np.full((2, 2), 100.0), source="late.csv")
+    with pytest.raises(TrajectoryError, match="outside the simulated"):
+        late.check_applicable(times, 600.0)
+    ForceProfile(np.array([1.0, 9.0]), np.full((2, 2), 100.0)).check_applicable(times, 600.0)

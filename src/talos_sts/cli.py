@@ -347,7 +347,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     import numpy as np
 
     from talos_sts import io
-    from talos_sts.runs import save_rollout_npz
+    from talos_sts.helper import summarize_pull
+    from talos_sts.runs import pull_directions, save_rollout_npz
     from talos_sts.scene import build_scene
     from talos_sts.sim import Simulator
     from talos_sts.torques import saturated_dicts, summary_line, torque_usage
@@ -365,14 +366,22 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     n = check_rollout_steps(traj.duration, args.settle, dt)
     times = np.arange(1, n + 1) * dt
     sim = Simulator(scene)
+    force.check_applicable(times, scene.config.hand_force_max)
     result = sim.rollout(traj.targets_at(scene, times), force.at(times))
     verdict = judge(scene, result, sim)[0]
     usage = torque_usage(scene, result)
+    pull = summarize_pull(
+        times,
+        force.at(times),
+        pull_directions(scene, result),
+        scene.config.helper.capacity_per_hand_N,
+    )
     out: Path = args.out
     report = {
         **verdict.to_dict(),
         "joint_torques": [u.to_dict() for u in usage],
         "saturated_joints": saturated_dicts(usage),
+        "helper": pull.to_dict(),
     }
     with io.defer_interrupts(), io.ResultSet(out, own=SIMULATE_FILES) as rs:
         save_rollout_npz(scene, result, rs.path("sensors.npz"), force=force.at(times))
@@ -394,6 +403,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         f"{'stood up' if verdict.stood else 'did not stand up'}: "
         f"{'; '.join(verdict.reasons) or 'all criteria met'}"
     )
+    print(pull.summary_line())
     print(summary_line(usage))
     print(f"wrote {out}/sensors.csv, sensors.npz, trajectory.csv, verdict.json")
     return 0

@@ -194,6 +194,7 @@ class StandUpProblem(BatchProblem):
         """
         motion = self.time <= self.motion_s
         t, x = self.time[motion], self.phase[motion]
+        profile.check_applicable(t, self.scene.config.hand_force_max)
         f = profile.at(t)  # (T_motion, 2)
         targets = [f[:, 0], f[:, 1]] if self.config.per_hand else [f.mean(axis=1)]
         w = np.concatenate([self.basis.fit(target, x) for target in targets])

@@ -146,6 +146,24 @@ class ForceProfile:
             out[:] = self.force[0]
         return out
 
+    def check_applicable(self, times: NDArray[np.float64], force_max_N: float) -> None:
+        """Refuse a pull that the simulation would silently change: one above the pull
+        actuator's range (it would be clipped) or one wholly outside the simulated time
+        ``times`` (T,) [s] (nothing would be applied)."""
+        peak = float(self.force.max())
+        if peak > force_max_N:
+            raise TrajectoryError(
+                f"force profile {self.source} peaks at {peak:g} N per hand, above the pull "
+                f"actuator's range 0..{force_max_N:g} N (scene.hand_force_max); scale it down "
+                "or raise scene.hand_force_max"
+            )
+        if self.time.size > 1 and (self.time[0] > times[-1] or self.time[-1] < times[0]):
+            raise TrajectoryError(
+                f"force profile {self.source} spans {self.time[0]:g}..{self.time[-1]:g} s, "
+                f"outside the simulated {times[0]:g}..{times[-1]:g} s (time 0 is the motion's "
+                "start): nothing would be applied; shift its time column"
+            )
+
     def to_csv(self, path: Path) -> None:
         _write_csv(path, FORCE_COLUMNS, np.column_stack([self.time, self.force]))
 
