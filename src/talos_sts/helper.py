@@ -38,7 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from talos_sts.errors import ConfigError
-from talos_sts.kinematics import arm_points, feet_fixed_qpos
+from talos_sts.kinematics import aim_arms, arm_points, feet_fixed_qpos
 
 PULL_DIRECTIONS = ("helper", "forearm")
 MAX_ELEVATION_DEG = 85.0  # a pull straight up would be a hoist, not a person in front
@@ -238,6 +238,15 @@ class PullPlan:
         return np.column_stack([pos, quat_z_to(self.directions)])
 
 
+def rise_of(
+    head_z_m: NDArray[np.float64], head_heights_m: tuple[float, float]
+) -> NDArray[np.float64]:
+    """The planned rise's progress (...) in [0, 1]: head height [m] from seated (0) to standing (1)
+    (``head_heights_m`` = (seated, standing))."""
+    z0, z1 = head_heights_m
+    return np.clip((np.asarray(head_z_m, dtype=float) - z0) / (z1 - z0), 0.0, 1.0)
+
+
 def plan_pull(
     model: mujoco.MjModel,
     joint_names: tuple[str, ...],
@@ -259,8 +268,7 @@ def plan_pull(
         hand[k] = h[0], h[2]
         head_z[k] = d.site_xpos[head_site][2]
     inverse = inverse.reshape(-1)
-    z0, z1 = head_heights_m
-    rise = np.clip((head_z[inverse] - z0) / (z1 - z0), 0.0, 1.0)
+    rise = rise_of(head_z[inverse], head_heights_m)
     shoulder = config.shoulder_at(rise)
     theta, clipped = elevation_toward(hand[inverse], shoulder)
     return PullPlan(shoulder, hand[inverse], theta, clipped, rise)
@@ -277,18 +285,15 @@ def aim_along(
     """Joint targets (K, J) [rad] in ``joint_names`` order with the arms held by the helper:
     both elbows at ``elbow_rad`` flexion and both shoulders aimed at the helper's shoulders at
     each sample's planned rise (see :func:`plan_pull`)."""
-    from talos_sts.kinematics import aim_arms
-
     out = np.array(values, dtype=float)
     d = mujoco.MjData(model)
     head_site = model.site("head").id
-    z0, z1 = head_heights_m
     elbows = {"arm_left_4_joint": -elbow_rad, "arm_right_4_joint": -elbow_rad}
     for k, row in enumerate(out):
         targets = {**dict(zip(joint_names, row, strict=True)), **elbows}
         d.qpos[:] = feet_fixed_qpos(model, targets, d)
         mujoco.mj_kinematics(model, d)
-        rise = np.clip((d.site_xpos[head_site][2] - z0) / (z1 - z0), 0.0, 1.0)
-        aimed = aim_arms(model, targets, config.shoulder_at(np.array([rise]))[0], data=d)
+        rise = rise_of(np.array([d.site_xpos[head_site][2]]), head_heights_m)
+        aimed = aim_arms(model, targets, config.shoulder_at(rise)[0], data=d)
         out[k] = [aimed[n] for n in joint_names]
     return out
