@@ -15,12 +15,24 @@ from talos_sts.scene import SceneConfig, TalosScene, build_scene
 from talos_sts.sim import HELPER_CTRL_SPEC, Simulator
 
 ON = BalanceConfig(mode="com")
+OFF = BalanceConfig(mode="off")
+
+
+def _with(scene: TalosScene, balance: BalanceConfig) -> TalosScene:
+    """The scene with another balance table (same model: only the Simulator differs)."""
+    return dataclasses.replace(scene, config=dataclasses.replace(scene.config, balance=balance))
 
 
 @pytest.fixture(scope="module")
 def balanced(scene: TalosScene) -> TalosScene:
-    """The default scene with the controller on (same model: only the Simulator differs)."""
-    return dataclasses.replace(scene, config=dataclasses.replace(scene.config, balance=ON))
+    """The default scene: the controller is on by default."""
+    assert scene.config.balance == ON
+    return scene
+
+
+@pytest.fixture(scope="module")
+def open_loop(scene: TalosScene) -> TalosScene:
+    return _with(scene, OFF)
 
 
 def _standing(scene: TalosScene, steps: int) -> np.ndarray:
@@ -37,12 +49,17 @@ def _pushed(scene: TalosScene, sim: Simulator, steps: int, push: float) -> np.nd
     return np.asarray(com - feet)
 
 
-def test_the_controller_is_off_by_default_and_off_is_todays_open_loop(scene, sim):
-    assert scene.config.balance.mode == "off" and sim.balance is None
+def test_the_controller_is_on_by_default_and_off_is_the_papers_open_loop(
+    scene, sim, open_loop
+):
+    assert scene.config.balance.mode == "com" and sim.balance is not None
+    scene = open_loop
     steps = 120
     targets = _standing(scene, steps)
     force = np.stack([np.full((steps, 2), f) for f in (0.0, 90.0)])
-    r = sim.rollout(targets, force, sim.initial_state(scene.standing_qpos))
+    with Simulator(scene) as sim:
+        assert sim.balance is None
+        r = sim.rollout(targets, force, sim.initial_state(scene.standing_qpos))
     # Today's open loop: one mujoco.rollout call over the whole horizon.
     ctrl = sim.controls(targets, force)
     full = np.concatenate([ctrl, np.broadcast_to(sim.helper_mocap(targets), (2, steps, 7))], 2)
@@ -72,19 +89,49 @@ def test_batched_balanced_rollouts_equal_the_serial_reference(balanced):
     np.testing.assert_allclose(batched.qpos, serial.qpos, rtol=0, atol=1e-9)
 
 
-def test_the_controller_shrinks_the_centre_of_mass_excursion_after_a_push(scene, sim, balanced):
+def test_the_controller_shrinks_the_centre_of_mass_excursion_after_a_push(
+    sim, balanced, open_loop
+):
     steps = 750  # 1.5 s
-    with Simulator(balanced) as on:
-        with_balance = _pushed(balanced, on, steps, 30.0)
-    without = _pushed(scene, sim, steps, 30.0)
+    with_balance = _pushed(balanced, sim, steps, 30.0)
+    with Simulator(open_loop) as off:
+        without = _pushed(open_loop, off, steps, 30.0)
     start = without[0]
     excursion_off = np.abs(without - start).max()
     excursion_on = np.abs(with_balance - start).max()
     # Measured: open loop the CoM runs 0.10 m forward and stays there (TALOS tips onto its
-    # toes); with the controller it moves 0.018 m and comes back to 0.004 m.
+    # toes); with the controller it moves 0.011 m and comes back to 0.004 m.
     assert excursion_off > 0.05
-    assert excursion_on < 0.4 * excursion_off
+    assert excursion_on < 0.2 * excursion_off
     assert abs(with_balance[-1] - start) < 0.01
+
+
+def test_the_pull_compensation_halves_the_push_and_keeps_the_trunk_out_of_it(balanced):
+    steps = 750
+    blind = _with(balanced, dataclasses.replace(ON, pull_compensation=False))
+    with Simulator(blind) as sim:
+        without = _pushed(blind, sim, steps, 30.0)
+    with Simulator(balanced) as sim:
+        with_comp = _pushed(balanced, sim, steps, 30.0)
+    # Measured: 0.018 m blind to the pull, 0.011 m compensating at the ankles.
+    assert np.abs(with_comp - with_comp[0]).max() < 0.8 * np.abs(without - without[0]).max()
+
+
+def test_the_static_centre_of_pressure_moves_forward_with_a_forward_pull(balanced, sim):
+    steps = 60
+    force = np.stack([np.full((steps, 2), f) for f in (0.0, 50.0)])
+    r = sim.rollout(_standing(balanced, steps), force, sim.initial_state(balanced.standing_qpos))
+    ctl = sim.balance
+    assert ctl is not None
+    last = r.sensordata[:, -1]
+    feet_x = balanced.sensor(last, "foot_left_pos")[:, 0]
+    com_x = balanced.sensor(last, "com_pos")[:, 0] - feet_x
+    p = ctl.static_cop(last, feet_x, com_x)
+    assert p[0] == pytest.approx(com_x[0])  # no pull: the CoM's own x
+    hand_z = balanced.sensor(last, "hand_left_pos")[1, 2]
+    # about 2 * 50 N * hand height / weight ahead of the CoM (the pull is near level)
+    expected = 2 * 50.0 * hand_z / ctl.weight_N
+    assert p[1] - com_x[1] == pytest.approx(expected, rel=0.15)
 
 
 @pytest.mark.parametrize(

@@ -17,10 +17,26 @@ balance controller would, in the sagittal plane:
   (the centre of pressure can go no further than the toe or heel) cannot stop the fall, both hip
   pitch targets turn by ``-hip_gain * (xi beyond the deadband)`` [rad] (trunk back for a forward
   fall, forward for a backward one), clipped to ``hip_max_deg``.
+* the helper's pull (``pull_compensation``, on by default). A forward pull at hand height tips
+  TALOS forward about its toes; standing still under it needs the centre of pressure at
+  ``p = (m g x_com + sum(z_hand Fx - x_hand Fz)) / (m g - Fz)`` (moment balance about the
+  floor point, the pull measured at the wrists, where TALOS has force/torque sensors). The
+  ankle strategy corrects ``xi + (p - x_com)``: TALOS leans back against the pull, as a person
+  pulled up by the hands does. The hip strategy sees only the CoM's own ``xi``: the pull's
+  part steps with every change of the pull, and a trunk thrown back at each step rocks TALOS
+  off its feet (measured: a 0.3 s, 30 N per hand push on standing TALOS moves the CoM 1.1 cm
+  with this split, 1.8 cm with no compensation, 39 cm when the hips see it too).
 * when. Only once the feet bear the weight: the correction is scaled by
   ``clip((feet share - 0.5) / 0.3, 0, 1)``, where the feet's share is their normal force over
   that of feet and seat, and it is zero while the feet carry under 20 % of TALOS's weight (in
   the air, fallen). Seated, the feet are unloaded and a correction would only turn them.
+
+**Default: on** (``mode = "com"``). A user planning the real experiment runs TALOS with its
+balance on, and the open loop is a knife's edge: following the retargeted motion open loop,
+TALOS falls with or without any pull (measured on the default demonstration: head 0.74 m at
+the end unaided, and no pull of 20-150 N stands), while with the controller it gets to
+standing unaided but rocks (a sole edge lifts 1.2 cm, over the verdict's 1 cm), and a pull of
+20-40 N per hand at seat-off makes it stand. ``mode = "off"`` keeps the paper's open loop.
 
 Gains (defaults, and why). Kinematically an ankle turn of ``dq`` [rad] moves the CoM by about
 ``l dq``, ``l`` = 0.6-0.9 m the CoM's height above the ankles, so ``ankle_gain`` = 2 rad/m
@@ -36,8 +52,11 @@ demonstration's own CoM runs to 0.09 m ahead of it (2 cm behind the toes) during
 close to the edge to be a target. These values are the best of a small sweep on the default
 demonstration with no pull (ankle 0.5-3 rad/m, 2-12 deg; hip 4-10 rad/m, 15-40 deg; margins
 0.03-0.10 m): with them TALOS got up to standing head height, but rocked on its feet (a sole
-edge lifted 11 cm). They are a first tuning, not an optimum. ``chunk_steps`` = 10 (20 ms at
-the 2 ms timestep) is the update period: 50 Hz, well above the pendulum's ``omega`` ~ 3.3 1/s.
+edge lifted 11 cm). They are a first tuning, not an optimum. ``chunk_steps`` = 20 (40 ms at
+the 2 ms timestep) is the update period: 25 Hz, well above the pendulum's ``omega`` ~ 3.3 1/s.
+Measured (a 0.3 s push of 30 N per hand on standing TALOS): 10, 15 and 20 steps move the CoM
+1.1-1.2 cm; 25 steps (20 Hz) lets it ring, 3.6 cm. 10 steps run at 0.77 of the rollout
+ceiling's speed, 20 at about 0.87 (fewer Python round trips).
 Gains beyond the ranges of :data:`talos_sts.config.RANGES` are refused; within them, a gain
 that makes TALOS fall or the simulation diverge is a failed verdict (a diverged rollout is
 marked and scored as such), never a crash.
@@ -105,14 +124,15 @@ class BalanceConfig:
     Every numeric field's valid range is in :data:`talos_sts.config.RANGES`.
     """
 
-    mode: str = "off"
-    chunk_steps: int = 10
+    mode: str = "com"
+    chunk_steps: int = 20
     ankle_gain: float = 2.0
     ankle_max_deg: float = 10.0
     hip_gain: float = 6.0
     hip_deadband_m: float = 0.04
     hip_max_deg: float = 30.0
     support_margin_m: float = 0.10
+    pull_compensation: bool = True
 
     def __post_init__(self) -> None:
         check_fields(self)  # finite and within talos_sts.config.RANGES["BalanceConfig"]
@@ -157,6 +177,7 @@ class BalanceController:
             raise ConfigError("the balance controller found no CoM lever at ankles or hips")
         names = ("com_pos", "com_vel", "seat_touch", *(f"foot_{s}_pos" for s in SIDES))
         names += tuple(f"foot_{s}_touch" for s in SIDES)
+        names += tuple(f"{k}_{s}_{q}" for s in SIDES for k, q in PULL_SENSORS)
         sens = {}
         for n in names:
             s = scene.sensors[n]
@@ -175,16 +196,19 @@ class BalanceController:
         half = SOLE_HALF_LENGTH - c.support_margin_m
         ref = min(max(com_ref, -half), half)
         with np.errstate(invalid="ignore", divide="ignore"):
-            e = com[:, 0] - feet_x - ref
+            x = com[:, 0] - feet_x
             omega = np.sqrt(GRAVITY / np.maximum(com[:, 2], 0.2))
-            xi = e + sd[:, s["com_vel"]][:, 0] / omega
+            xi = x - ref + sd[:, s["com_vel"]][:, 0] / omega
+            # The pull's share of the error goes to the ankles only: it steps with the pull,
+            # and a trunk thrown back at each change of the pull would rock TALOS off its feet.
+            lean = self.static_cop(sd, feet_x, x) - x if c.pull_compensation else 0.0
             feet = sd[:, s["foot_left_touch"]][:, 0] + sd[:, s["foot_right_touch"]][:, 0]
             seat = sd[:, s["seat_touch"]][:, 0]
             share = feet / np.maximum(feet + seat, 1e-9)
             lo, hi = ENGAGE_SHARE
             gate = np.clip((share - lo) / (hi - lo), 0.0, 1.0)
             gate = np.where(feet > MIN_FOOT_LOAD * self.weight_N, gate, 0.0)
-            ankle = np.clip(c.ankle_gain * xi, *_lim(c.ankle_max_deg)) * gate
+            ankle = np.clip(c.ankle_gain * (xi + lean), *_lim(c.ankle_max_deg)) * gate
             beyond = xi - np.clip(xi, -c.hip_deadband_m, c.hip_deadband_m)
             hip = np.clip(c.hip_gain * beyond, *_lim(c.hip_max_deg)) * gate
         out = np.column_stack(
@@ -197,10 +221,38 @@ class BalanceController:
         )
         return np.where(np.isfinite(out), out, 0.0)
 
+    def static_cop(
+        self, sd: NDArray[np.float64], feet_x: NDArray[np.float64], com_x: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """Where the centre of pressure must be [m, x from the soles' middle] (N,) to hold the
+        body still under gravity and the measured pull at the wrists (TALOS's wrist
+        force/torque sensors): the moment balance about the floor point p,
+        ``p (m g - Fz) = m g x_com + sum(z_hand Fx - x_hand Fz)``. With no pull it is the CoM's
+        x; a forward pull at hand height moves it forward, so the controller leans TALOS back
+        against the pull, as a person pulled up by the hands does."""
+        s = self.sens
+        fx = np.zeros_like(com_x)
+        fz = np.zeros_like(com_x)
+        moment = np.zeros_like(com_x)
+        for side in SIDES:
+            f = sd[:, s[f"pull_{side}_force"]][:, :1] * sd[:, s[f"pull_{side}_dir"]]  # (N, 3)
+            hand = sd[:, s[f"hand_{side}_pos"]]
+            fx += f[:, 0]
+            fz += f[:, 2]
+            moment += hand[:, 2] * f[:, 0] - (hand[:, 0] - feet_x) * f[:, 2]
+        w = self.weight_N
+        # Bounded: a pull that lifts most of the weight leaves the feet nothing to balance with.
+        load = np.maximum(w - fz, 0.2 * w)
+        return (w * com_x + moment) / load
+
     @property
     def columns(self) -> NDArray[np.int64]:
         """Target columns the correction adds to, in :meth:`correction`'s order."""
         return np.concatenate([self.ankle_idx, self.hip_idx])
+
+
+# The wrist's measured pull: its magnitude [N] and its unit direction, and where the hand is.
+PULL_SENSORS = (("pull", "force"), ("pull", "dir"), ("hand", "pos"))
 
 
 def _lim(deg: float) -> tuple[float, float]:

@@ -27,7 +27,7 @@ unless marked open ``(``) are::
     BalanceConfig  (scene.balance) mode off|com, chunk_steps [1, 100] steps (integer),
                    ankle_gain [0, 10] rad/m, ankle_max_deg [0, 20] deg, hip_gain [0, 30]
                    rad/m, hip_deadband_m [0, 0.3] m, hip_max_deg [0, 45] deg,
-                   support_margin_m [0, 0.1] m
+                   support_margin_m [0, 0.1] m, pull_compensation true|false
     StandUpConfig  m [1, 100] (integer), lower [0, 5000] N, upper (0, 5000] N, x0 [0, 5000] N,
                    settle_s [0, 10] s, cost_dt [1e-3, 0.1] s, peak_force_limit (0, 5000] N or
                    none, pull_scales 1..10 factors in (0, 5], pull_shifts_s 1..10 shifts in

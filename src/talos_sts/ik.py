@@ -234,6 +234,11 @@ def solve_motion(
         u = np.clip((time - time[0]) / (time[k_so] - time[0]), 0.0, 1.0)
         ramp = u**3 * (10 - 15 * u + 6 * u**2)
         goal[~after] = np.clip(com_style[~after] + shift * ramp[~after], None, hi_x)
+    # Seated, the CoM only travels forward, as the human's trunk flexion carries it: the angle
+    # mapping blends into the human's seated legs (another knee angle and shank tilt), which
+    # with TALOS's thighs pinned on the seat would lean the trunk back and unload the feet,
+    # and TALOS would rock back on the seat.
+    goal[~after] = np.maximum.accumulate(goal[~after])
 
     if com_goal_x is not None:
         goal = np.asarray(com_goal_x, dtype=float).copy()
