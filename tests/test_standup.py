@@ -31,10 +31,10 @@ def test_seeded_regression_of_one_real_rollout(problem):
     b = problem.evaluate(np.array([[50.0, 100.0, 50.0, 0.0]]))
     assert a.fun[0] == b.fun[0]
     np.testing.assert_array_equal(a.terms, b.terms)
-    # on this plain path TALOS does not stand by itself: its head ends far below standing
+    # on this plain, slow path TALOS gets up by itself with its balance on (the default)
     zero = problem.simulate(np.zeros((1, 4)))
     head = problem.scene.sensor(zero.sensordata[0], "head_pos")
-    assert head[-1, 2] < problem.scene.standing_head_height - 0.3
+    assert abs(head[-1, 2] - problem.scene.standing_head_height) < 0.05
     assert np.isfinite(a.fun[0]) and a.fun[0] != problem.evaluate(np.zeros((1, 4))).fun[0]
 
 
