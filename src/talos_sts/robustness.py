@@ -16,7 +16,6 @@ a modified copy of the model. None changes the problem itself.
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -27,7 +26,7 @@ from numpy.typing import NDArray
 
 from talos_sts.costs import total_cost
 from talos_sts.errors import ConfigError
-from talos_sts.sim import RolloutResult, Simulator
+from talos_sts.sim import RolloutResult, Simulator, perturbed_model
 from talos_sts.standup import StandUpProblem, shifted
 from talos_sts.verdict import judge
 
@@ -115,7 +114,7 @@ def check_robustness(
     for i, p in enumerate(perturbations):
         if out[i] is not None:
             continue
-        variant = dataclasses.replace(scene, model=_perturbed_model(problem, p))
+        variant = dataclasses.replace(scene, model=_perturbed_model(scene.model, p))
         with Simulator(variant, nthread=1) as sim:
             result = sim.rollout(problem.targets, base[None], sim.initial_state())
             stood, fun, reasons = _judge(problem, x, result, sim)[0]
@@ -123,17 +122,12 @@ def check_robustness(
     return [c for c in out if c is not None]
 
 
-def _perturbed_model(problem: StandUpProblem, p: Perturbation) -> mujoco.MjModel:
-    m = copy.deepcopy(problem.scene.model)
+def _perturbed_model(model: mujoco.MjModel, p: Perturbation) -> mujoco.MjModel:
+    """The model of a friction or mass perturbation: the robust design's own
+    (:func:`talos_sts.sim.perturbed_model`)."""
     if p.kind == "friction_scale":
-        # Every geom: MuJoCo takes the larger friction of a contact's two geoms, so scaling the
-        # floor alone would leave the soles' friction in charge.
-        m.geom_friction[:, 0] *= p.value
-    else:  # robot_mass_scale
-        robot = m.body_rootid == m.body("base_link").id
-        m.body_mass[robot] *= p.value
-        m.body_inertia[robot] *= p.value
-    return m
+        return perturbed_model(model, friction_scale=p.value)
+    return perturbed_model(model, mass_scale=p.value)  # robot_mass_scale
 
 
 def _judge(

@@ -23,14 +23,23 @@ in which TALOS is down from the remaining chunks; their series hold their last v
 loop, every rollout of a chunk is then its own ``mujoco.rollout`` call (a Python thread per
 core, the GIL released in C) that starts from MuJoCo's warm start at the end of its previous
 chunk, so a rollout that is never dropped is, bit for bit, the one-call rollout.
+
+Model scenarios (robust design, ``rollout(..., models=...)``): every rollout of a batch may run
+on its own copy of the model (:func:`perturbed_model`: friction, robot mass, seat height; the
+same sizes, so ``mujoco.rollout`` takes them in one call) from its own initial state. The joint
+targets, the helper's mocap plan and the balance controller stay the nominal scene's: the
+controller reads only each rollout's own sensors (its constants, the robot's weight and planned
+CoM, are the nominal model's, as a real robot's controller knows its nominal model only).
 """
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import logging
 import os
 import threading
+from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -41,7 +50,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from talos_sts.balance import BalanceController, planned_com_x
-from talos_sts.errors import SimulationError, TrajectoryError
+from talos_sts.errors import ConfigError, SimulationError, TrajectoryError
 from talos_sts.io import route_mujoco_warnings
 from talos_sts.scene import TalosScene
 
@@ -219,30 +228,68 @@ class Simulator:
         hand_force: NDArray[np.float64],
         initial_state: NDArray[np.float64] | None = None,
         early_stop: EarlyStop | None = None,
+        models: Sequence[mujoco.MjModel] | None = None,
     ) -> RolloutResult:
         """Batched rollouts: one per candidate pull, all in C threads.
 
         Args:
             joint_targets: (T, n_joints) position targets [rad], one row per step.
             hand_force: (N, T, 2) or (T, 2) pull magnitude [N] per hand (left, right).
-            initial_state: (nstate,) full physics state; default: seated at rest.
+            initial_state: (nstate,) full physics state, or (N, nstate) one per rollout;
+                default: seated at rest.
             early_stop: drop the rollouts in which TALOS is down (:mod:`talos_sts.early_stop`);
                 default: every rollout runs to the end.
+            models: one model per rollout (N), each of this scene's sizes (e.g. from
+                :func:`perturbed_model`); default: the scene's model for every rollout.
         """
         ctrl = self.controls(joint_targets, hand_force)
         state0 = self.initial_state() if initial_state is None else initial_state
         n = ctrl.shape[0]
+        x0 = self._initial_states(state0, n)
+        rows_models = None if models is None else self._check_models(models, n)
         full, spec = self._with_mocap(ctrl, joint_targets)
         if self.balance is not None or early_stop is not None:
-            return self._rollout_chunked(full, spec, state0, joint_targets, early_stop)
+            return self._rollout_chunked(full, spec, x0, joint_targets, early_stop, rows_models)
         state, sens = self._pool.rollout(
-            self.model,
+            self.model if rows_models is None else rows_models,
             self._datas,
-            np.broadcast_to(state0, (n, state0.size)).copy(),
+            x0,
             full,
             control_spec=spec,
         )
         return self._result(state, sens, ctrl)
+
+    def _initial_states(self, state0: NDArray[np.float64], n: int) -> NDArray[np.float64]:
+        """(n, nstate) initial states from one (nstate,) or one per rollout (n, nstate)."""
+        x0 = np.asarray(state0, dtype=float)
+        if x0.shape not in ((self._nstate,), (n, self._nstate)):
+            raise TrajectoryError(
+                f"initial state must have shape ({self._nstate},) or ({n}, {self._nstate}) "
+                f"(one per rollout); got {x0.shape}"
+            )
+        return np.broadcast_to(x0, (n, self._nstate)).copy()
+
+    def _check_models(self, models: Sequence[mujoco.MjModel], n: int) -> list[mujoco.MjModel]:
+        """The models of the rollouts, one per rollout, all of this scene's sizes."""
+        out = list(models)
+        if len(out) != n:
+            raise ConfigError(
+                f"rollout got {len(out)} models for {n} rollouts; give one model per rollout "
+                "(or none for the scene's own)"
+            )
+        sizes = ("nq", "nv", "nu", "na", "nmocap", "nsensordata")
+        ref = tuple(getattr(self.model, k) for k in sizes)
+        for i, m in enumerate(out):
+            if not isinstance(m, mujoco.MjModel):
+                raise ConfigError(f"rollout model {i} is a {type(m).__name__}, not an MjModel")
+            got = tuple(getattr(m, k) for k in sizes)
+            if got != ref:
+                raise ConfigError(
+                    f"rollout model {i} has sizes {dict(zip(sizes, got, strict=True))}; "
+                    f"the scene's are {dict(zip(sizes, ref, strict=True))} (use a copy of the "
+                    "scene's model, e.g. talos_sts.sim.perturbed_model)"
+                )
+        return out
 
     def _rollout_chunked(
         self,
@@ -251,9 +298,10 @@ class Simulator:
         state0: NDArray[np.float64],
         joint_targets: NDArray[np.float64],
         early_stop: EarlyStop | None = None,
+        models: list[mujoco.MjModel] | None = None,
     ) -> RolloutResult:
         """Chunked rollouts: with the balance controller and/or an early stop (see the module
-        docstring)."""
+        docstring). ``state0`` (N, nstate); ``models``: one per rollout, or None (the scene's)."""
         ctl = self.balance
         if ctl is not None:
             L = ctl.config.chunk_steps
@@ -265,7 +313,7 @@ class Simulator:
         applied = full.copy()
         state = np.empty((n, t, self._nstate))
         sens = np.empty((n, t, self.model.nsensordata))
-        x0 = np.broadcast_to(state0, (n, state0.size)).copy()
+        x0 = np.broadcast_to(state0, (n, self._nstate)).copy()
         # Open loop: MuJoCo's warm start carried from chunk to chunk (one call's physics).
         warm = np.zeros((n, self.model.nv)) if ctl is None else None
         live = np.ones(n, dtype=bool)
@@ -279,7 +327,10 @@ class Simulator:
             rows, held = np.flatnonzero(live), np.flatnonzero(~live)
             if rows.size:
                 ctrl = np.ascontiguousarray(applied[rows, k0:k1])
-                st, sd = self._chunk(np.ascontiguousarray(x0[rows]), ctrl, spec, warm, rows)
+                chunk_models = None if models is None else [models[i] for i in rows]
+                st, sd = self._chunk(
+                    np.ascontiguousarray(x0[rows]), ctrl, spec, warm, rows, chunk_models
+                )
                 state[rows, k0:k1] = st
                 sens[rows, k0:k1] = sd
                 x0[rows] = st[:, -1]
@@ -309,15 +360,18 @@ class Simulator:
         spec: mujoco.mjtState,
         warm: NDArray[np.float64] | None,
         rows: NDArray[np.intp],
+        models: list[mujoco.MjModel] | None = None,
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """One chunk of the rollouts ``rows``: states and sensors (len(rows), L, ...).
 
         ``warm`` None (the balance controller's chunks): one batched call on the thread pool,
         the warm start cleared. Else (nbatch, nv), the warm start of every rollout of the batch,
-        updated: each rollout is one call starting from its own.
+        updated: each rollout is one call starting from its own. ``models``: the model of each
+        of ``rows`` (None: the scene's).
         """
         if warm is None:
-            st, sd = self._pool.rollout(self.model, self._datas, x0, ctrl, control_spec=spec)
+            model = self.model if models is None else models
+            st, sd = self._pool.rollout(model, self._datas, x0, ctrl, control_spec=spec)
             return st, sd
         out_state = np.empty((rows.size, ctrl.shape[1], self._nstate))
         out_sens = np.empty((rows.size, ctrl.shape[1], self.model.nsensordata))
@@ -330,7 +384,7 @@ class Simulator:
                 local.pool = mujoco.rollout.Rollout(nthread=0)
             d, i = local.data, rows[j]
             local.pool.rollout(
-                self.model,
+                self.model if models is None else models[j],
                 d,
                 x0[j : j + 1],
                 ctrl[j : j + 1],
@@ -431,6 +485,50 @@ class Simulator:
         if bad.any():
             log.warning("%d of %d rollouts diverged", int(bad.sum()), bad.size)
         return RolloutResult(time, sens, qpos, qvel, ctrl, bad)
+
+
+def perturbed_model(
+    model: mujoco.MjModel,
+    *,
+    friction_scale: float = 1.0,
+    mass_scale: float = 1.0,
+    seat_shift_m: float = 0.0,
+) -> mujoco.MjModel:
+    """A copy of the scene's ``model`` in a changed world, of the same sizes (so one
+    ``mujoco.rollout`` call takes it beside the nominal model). Used by robust design
+    (:class:`talos_sts.standup.StandUpProblem`) and the robustness replays.
+
+    Args:
+        friction_scale: every geom's sliding friction times this (MuJoCo takes the larger
+            friction of a contact's two geoms, so scaling the floor alone would leave the
+            soles' friction in charge).
+        mass_scale: every robot link's mass and inertia times this (a payload, or the URDF's
+            masses being off).
+        seat_shift_m: the seat's top moved up by this [m] (down if negative): the ``seat`` geom
+            and the ``seat_top`` touch site. The chair's legs are visual only and stay. Start
+            the robot with :func:`seated_start_qpos` on it.
+    """
+    m = copy.deepcopy(model)
+    if friction_scale != 1.0:
+        m.geom_friction[:, 0] *= friction_scale
+    if mass_scale != 1.0:
+        robot = m.body_rootid == m.body("base_link").id
+        m.body_mass[robot] *= mass_scale
+        m.body_inertia[robot] *= mass_scale
+    if seat_shift_m != 0.0:
+        m.geom_pos[m.geom("seat").id, 2] += seat_shift_m
+        m.site_pos[m.site("seat_top").id, 2] += seat_shift_m
+    return m
+
+
+def seated_start_qpos(scene: TalosScene, seat_shift_m: float = 0.0) -> NDArray[np.float64]:
+    """The seated pose (nq,) to start from on a seat moved by ``seat_shift_m`` [m]: the scene's
+    seated pose, its base (free joint) raised by the shift when the seat is raised, so TALOS
+    does not start inside the seat (its feet then start that far above the floor, and it
+    settles onto them); on a lowered seat the scene's own pose, TALOS settling onto the seat."""
+    q = np.array(scene.seated_qpos, dtype=float)
+    q[2] += max(0.0, float(seat_shift_m))
+    return q
 
 
 def finite_state(q: NDArray[np.float64], limit: float = 1e6) -> bool:
