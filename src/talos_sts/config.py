@@ -31,7 +31,9 @@ unless marked open ``(``) are::
     StandUpConfig  m [1, 100] (integer), lower [0, 5000] N, upper (0, 5000] N, x0 [0, 5000] N,
                    settle_s [0, 10] s, cost_dt [1e-3, 0.1] s, peak_force_limit (0, 5000] N or
                    none, pull_scales 1..10 factors in (0, 5], pull_shifts_s 1..10 shifts in
-                   [-1, 1] s (at most 25 combinations)
+                   [-1, 1] s, friction_scales 1..10 factors in (0, 5], mass_scales 1..10
+                   factors in (0, 2], seat_shifts_m 1..10 shifts in [-0.05, 0.05] m (robust
+                   design: at most 25 combinations of the five lists)
     CostWeights    head, foot_pitch, torso_vel, weights, torque, hand_contact [0, 1e6]
     RetargetConfig time_scale [0.1, 10], max_shoulder_deg [0, 90] deg, blend_s [0, 5] s,
                    dt [1e-3, 0.1] s, com_margin_m [0, 0.1] m, seat_off_fraction [0, 1]
@@ -208,6 +210,9 @@ RANGES: dict[str, dict[str, Rule]] = {
         "peak_force_limit": Range(0.0, 5000.0, "N", lo_open=True, optional=True),
         "pull_scales": Items(Range(0.0, 5.0, lo_open=True), 1, 10),
         "pull_shifts_s": Items(Range(-1.0, 1.0, "s"), 1, 10),
+        "friction_scales": Items(Range(0.0, 5.0, lo_open=True), 1, 10),
+        "mass_scales": Items(Range(0.0, 2.0, lo_open=True), 1, 10),
+        "seat_shifts_m": Items(Range(-0.05, 0.05, "m"), 1, 10),
     },
     "CostWeights": {
         name: _K

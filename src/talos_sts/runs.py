@@ -296,6 +296,7 @@ def result_dict(outcome: RunOutcome) -> dict[str, Any]:
         "scene": asdict(p.scene.config),
         "versions": versions(),
         "problem": {k: v for k, v in asdict(p.config).items() if k != "k"},
+        "robust_design": p.config.robust_design(),
         "timestep_s": float(p.scene.model.opt.timestep),
         "steps_per_evaluation": p.n_steps,
         "motion_s": p.motion_s,

@@ -8,6 +8,15 @@ simulation goes on for ``settle_s`` seconds afterwards, so the final stance is j
 pull is Φ(x) w throughout, so after the motion it stays at its x = 1 value (the helper keeps
 holding the hands); the head and torso terms make a pull that topples TALOS costly.
 
+Robust design (off by default): ``evaluate`` replays every candidate at each combination of
+``pull_scales`` x ``pull_shifts_s`` (the pull) x ``friction_scales`` x ``mass_scales`` x
+``seat_shifts_m`` (the world: one model each, :func:`talos_sts.sim.perturbed_model`), all in the
+same ``mujoco.rollout`` call, and scores it the mean J of its replays (or the worst,
+``robust="max"``), the terms of that mean (or of that worst replay). On a raised seat TALOS
+starts raised by the shift (its feet above the floor) so as not to start inside the seat; on a
+lowered one it starts in the scene's seated pose and settles onto the seat.
+``simulate`` (the verdict's rollout) stays nominal.
+
 ``early_stop`` (off by default): ``evaluate`` drops a candidate from the batch once TALOS is
 down and scores it J on its held series plus a penalty growing with how early it fell
 (:mod:`talos_sts.early_stop`); ``simulate`` (the verdict's rollout) always runs in full.
@@ -16,8 +25,10 @@ down and scores it J on its held series plus a penalty growing with how early it
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass, field
 
+import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
@@ -38,7 +49,7 @@ from talos_sts.kinematics import SIDES
 from talos_sts.optimize.problem import BatchProblem, Evaluation
 from talos_sts.rbf import RBFBasis
 from talos_sts.scene import TalosScene
-from talos_sts.sim import RolloutResult, Simulator
+from talos_sts.sim import RolloutResult, Simulator, perturbed_model, seated_start_qpos
 from talos_sts.torques import servo_torques
 from talos_sts.trajectory import ForceProfile, JointTrajectory
 from talos_sts.verdict import foot_pitch, measure
@@ -72,6 +83,12 @@ class StandUpConfig:
     pull_scales: tuple[float, ...] = (1.0,)
     pull_shifts_s: tuple[float, ...] = (0.0,)
     robust: str = "mean"
+    # ... and in these worlds (every combination with the pulls' too, the same batch): every
+    # contact's friction, every robot link's mass times a factor, the seat's top moved [m]
+    # (talos_sts.sim.perturbed_model; on a raised seat TALOS starts raised with it).
+    friction_scales: tuple[float, ...] = (1.0,)
+    mass_scales: tuple[float, ...] = (1.0,)
+    seat_shifts_m: tuple[float, ...] = (0.0,)
     # Simulate less (talos_sts.early_stop): a candidate whose TALOS is down stops early.
     early_stop: bool = False
 
@@ -87,10 +104,12 @@ class StandUpConfig:
             raise ConfigError(
                 f"StandUpConfig.x0 {self.x0} N is outside the bounds [{self.lower}, {self.upper}]"
             )
-        if len(self.pull_scales) * len(self.pull_shifts_s) > 25:
+        if self.n_scenarios > MAX_SCENARIOS:
+            names = " x ".join(SCENARIO_FIELDS)
+            counts = " x ".join(str(len(getattr(self, f))) for f in SCENARIO_FIELDS)
             raise ConfigError(
-                "StandUpConfig.pull_scales x pull_shifts_s must be at most 25 replays per "
-                f"candidate; got {len(self.pull_scales)} x {len(self.pull_shifts_s)}"
+                f"StandUpConfig robust design {names} must be at most {MAX_SCENARIOS} replays "
+                f"per candidate; got {counts} = {self.n_scenarios}"
             )
         if self.robust not in ("mean", "max"):
             raise ConfigError(f"unknown robust {self.robust!r}; choose mean, max")
@@ -99,6 +118,41 @@ class StandUpConfig:
     def variants(self) -> list[tuple[float, float]]:
         """(strength factor, time shift [s]) of every replay of a candidate pull."""
         return [(a, t) for a in self.pull_scales for t in self.pull_shifts_s]
+
+    @property
+    def model_scenarios(self) -> list[tuple[float, float, float]]:
+        """(friction factor, mass factor, seat shift [m]) of every world a candidate is
+        simulated in; each is one model (``[(1.0, 1.0, 0.0)]``: the scene's own)."""
+        return [
+            (f, mass, z)
+            for f in self.friction_scales
+            for mass in self.mass_scales
+            for z in self.seat_shifts_m
+        ]
+
+    @property
+    def n_scenarios(self) -> int:
+        """Replays of every candidate: pull variants x model scenarios (1: the paper's J)."""
+        return math.prod(len(getattr(self, f)) for f in SCENARIO_FIELDS)
+
+    def robust_design(self) -> dict[str, object]:
+        """The robust-design setting, for result.json."""
+        out: dict[str, object] = {"scenarios": self.n_scenarios}
+        out.update({f: list(getattr(self, f)) for f in SCENARIO_FIELDS})
+        out["aggregate"] = self.robust
+        return out
+
+
+#: The robust design's scenario lists, in the order of the batch (the last varies fastest).
+SCENARIO_FIELDS = (
+    "pull_scales",
+    "pull_shifts_s",
+    "friction_scales",
+    "mass_scales",
+    "seat_shifts_m",
+)
+#: Most replays per candidate (the product of the scenario lists' lengths).
+MAX_SCENARIOS = 25
 
 
 def shifted(
@@ -162,6 +216,19 @@ class StandUpProblem(BatchProblem):
             self.A_ub = np.vstack(blocks)
             self.b_ub = np.full(self.A_ub.shape[0], cfg.peak_force_limit)
         self._initial_state = self.sim.initial_state()
+        # Robust design's worlds: one model and initial state each (None: the scene's own).
+        self._models: list[mujoco.MjModel] | None = None
+        self._model_states: NDArray[np.float64] | None = None
+        if cfg.model_scenarios != [(1.0, 1.0, 0.0)]:
+            self._models, states = [], []
+            for friction, mass, seat in cfg.model_scenarios:
+                self._models.append(
+                    perturbed_model(
+                        scene.model, friction_scale=friction, mass_scale=mass, seat_shift_m=seat
+                    )
+                )
+                states.append(self.sim.initial_state(seated_start_qpos(scene, seat)))
+            self._model_states = np.stack(states)
         self.early_stop = EarlyStop.of(scene) if cfg.early_stop else None
         # Of the last evaluate: the step each rollout stopped at (early stop only); and the
         # steps simulated by every evaluate so far (the early stop's saving, for benchmarks).
@@ -239,15 +306,23 @@ class StandUpProblem(BatchProblem):
     def evaluate(self, X: NDArray[np.float64]) -> Evaluation:
         X = np.atleast_2d(np.asarray(X, dtype=float))
         variants = self.config.variants  # [(1.0, 0.0)] unless robust design is asked for
-        n, k = X.shape[0], len(variants)
+        worlds = 1 if self._models is None else len(self._models)
+        # Rows: candidate-major, then pull variant, then world (the last varies fastest).
+        n, k = X.shape[0], len(variants) * worlds
         fmax = self.scene.config.hand_force_max
         pulls = [
             np.clip(scale * shifted(self.time, f, shift), 0.0, fmax)
             for f in self.hand_force(X)
             for scale, shift in variants
+            for _ in range(worlds)
         ]
+        if self._models is None or self._model_states is None:
+            models, state0 = None, self._initial_state
+        else:
+            models = self._models * (n * len(variants))
+            state0 = np.tile(self._model_states, (n * len(variants), 1))
         result = self.sim.rollout(
-            self.targets, np.stack(pulls), self._initial_state, early_stop=self.early_stop
+            self.targets, np.stack(pulls), state0, early_stop=self.early_stop, models=models
         )
         self.last_stopped_at = result.stopped_at
         self.steps_simulated += (
