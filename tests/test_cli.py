@@ -184,10 +184,22 @@ def test_robust_design_settings_come_from_the_command_line(tmp_path: Path) -> No
     out = tmp_path / "robust"
     argv = ["optimize", "--motion", "builtin", "--solver", "cmaes", "--max-evals", "5"]
     argv += ["--set", "problem.pull_scales=[0.9, 1.1]", "--set", "problem.robust=max"]
+    argv += ["--set", "problem.seat_shifts_m=[-0.03]"]  # a model scenario, no more rollouts
     argv += ["--set", "solver.popsize=4", "--set", "problem.settle_s=0.1", "--out", str(out)]
     assert main(argv) == 0
-    problem = json.loads((out / "result.json").read_text())["problem"]
+    data = json.loads((out / "result.json").read_text())
+    problem = data["problem"]
     assert problem["pull_scales"] == [0.9, 1.1] and problem["robust"] == "max"
+    assert problem["seat_shifts_m"] == [-0.03] and problem["friction_scales"] == [1.0]
+    assert data["robust_design"] == {
+        "scenarios": 2,
+        "pull_scales": [0.9, 1.1],
+        "pull_shifts_s": [0.0],
+        "friction_scales": [1.0],
+        "mass_scales": [1.0],
+        "seat_shifts_m": [-0.03],
+        "aggregate": "max",
+    }
 
 
 def test_the_help_examples_parse_and_their_settings_are_valid(
