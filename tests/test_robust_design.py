@@ -178,18 +178,18 @@ def test_a_problem_scores_every_candidate_over_its_scenarios_in_one_call(
     scene, sim, short, monkeypatch
 ):
     X = np.array([[0.0, 80.0, 80.0, 0.0], [20.0, 60.0, 120.0, 10.0]])
-    cfg = dict(m=4, settle_s=0.1, friction_scales=(0.5,), seat_shifts_m=(-0.03, 0.0))
-    calls = []
+    base = StandUpConfig(m=4, settle_s=0.1, friction_scales=(0.5,), seat_shifts_m=(-0.03, 0.0))
+    calls: list[list[object]] = []  # the models of every rollout call
     rollout = sim.rollout
 
     def spy(*args, **kwargs):
-        calls.append(kwargs.get("models"))
+        calls.append(list(kwargs["models"]))
         return rollout(*args, **kwargs)
 
     with monkeypatch.context() as mp:
         mp.setattr(sim, "rollout", spy)
-        mean = StandUpProblem(scene, short, StandUpConfig(**cfg), sim).evaluate(X)
-        worst = StandUpProblem(scene, short, StandUpConfig(**cfg, robust="max"), sim)
+        mean = StandUpProblem(scene, short, base, sim).evaluate(X)
+        worst = StandUpProblem(scene, short, dataclasses.replace(base, robust="max"), sim)
         ev_max = worst.evaluate(X)
     assert len(calls) == 2 and len(calls[0]) == 4  # 2 candidates x 2 worlds, one call each
     assert mean.fun.shape == (2,) and ev_max.fun.shape == (2,)
