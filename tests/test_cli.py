@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from talos_sts.cli import build_parser, main
+from tests.test_golden import check_golden, key_paths, output_keys
 
 
 def test_every_subcommand_has_help_that_names_its_options(
@@ -43,6 +44,7 @@ def test_model_info_json_reports_the_real_talos(capsys: pytest.CaptureFixture[st
     assert info["n_actuated_joints"] == 32
     assert 85 < info["total_mass_kg"] < 95
     assert info["timestep_s"] == 0.002
+    check_golden("model-info", {"files": [], "json": {"stdout": key_paths(info)}})
 
 
 def test_scene_overrides_reach_the_model(capsys: pytest.CaptureFixture[str]) -> None:
@@ -66,6 +68,7 @@ def test_simulate_writes_sensors_trajectory_and_verdict(tmp_path: Path) -> None:
     assert npz["joint_torques"].shape == (npz["time"].size - 1, 32)
     header = (out / "sensors.csv").read_text().split("\n", 1)[0].split(",")
     assert header[0] == "time" and "head_pos_2" in header
+    check_golden("simulate", output_keys(out))
 
 
 def test_optimize_writes_its_files_and_takes_solver_options(tmp_path: Path) -> None:
@@ -94,6 +97,7 @@ def test_optimize_writes_its_files_and_takes_solver_options(tmp_path: Path) -> N
     npz = np.load(out / "sensors.npz")
     assert npz["hand_force"].shape == (npz["time"].size, 2)
     assert npz["pull_left_dir"].shape == npz["hand_force_world"][:, 0].shape
+    check_golden("optimize", output_keys(out))
 
 
 @pytest.mark.parametrize(

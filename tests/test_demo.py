@@ -26,6 +26,7 @@ from talos_sts.demo import (
 from talos_sts.render import rendering_available
 from talos_sts.sagittal import SAGITTAL_ANGLES, talos_targets_from_sagittal
 from talos_sts.scene import TalosScene
+from tests.test_golden import check_golden, output_keys
 from tests.test_report import check_report_numbers, linked_files
 
 RUN_NAMES = ["slsqp_m6", "ga_m6", "slsqp_m20", "cmaes_m6"]
@@ -63,6 +64,8 @@ def test_every_artefact_is_written(demo: tuple[Path, dict[str, Any], list[str]])
         assert run_json["rbf"]["m"] == (20 if name == "slsqp_m20" else 6)
     assert json.loads((out / "summary.json").read_text()) == summary
     assert _siblings(out) == []  # no temporary or old folder left behind
+    renders = [] if rendering_available()[0] else [Path(FILES[k]).name for k in RENDERS]
+    check_golden("demo", output_keys(out, ignore=renders))
 
 
 def test_summary_holds_the_runs_the_baseline_and_provenance(

@@ -2,6 +2,7 @@ import numpy as np
 
 from talos_sts.retarget import retarget_file, write_retarget
 from talos_sts.sagittal import talos_targets_from_sagittal
+from tests.test_golden import check_golden, output_keys
 
 
 def test_bundled_demo_retargets_inside_talos_ranges_and_simulates(scene, sim, tmp_path):
@@ -18,6 +19,7 @@ def test_bundled_demo_retargets_inside_talos_ranges_and_simulates(scene, sim, tm
     assert all(f.exists() for f in files)
     header = (tmp_path / "human_angles.csv").read_text().splitlines()[0].replace(" ", "")
     assert header == "time,ankle,knee,hip,trunk,shoulder,elbow"
+    check_golden("retarget", output_keys(tmp_path))
 
 
 def test_shoulder_flexion_moves_the_hand_forward(scene):

@@ -14,6 +14,7 @@ from talos_sts.scene import (
     talos_data_dir,
 )
 from talos_sts.sim import Simulator
+from tests.test_golden import check_golden, output_keys
 
 
 def _urdf(variant):
@@ -146,6 +147,7 @@ def test_exported_default_scene_loads_with_v2_limits_keyframes_and_urdf_joint_na
     scene, tmp_path
 ):
     path = scene.export_mjcf(tmp_path)
+    check_golden("model-info-mjcf", output_keys(tmp_path))
     m = mujoco.MjModel.from_xml_path(str(path))
     assert {m.key(i).name for i in range(m.nkey)} == {"seated", "standing"}
     assert not re.search(r'file="/', path.read_text()), "mesh paths must be relative"

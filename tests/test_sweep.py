@@ -15,6 +15,7 @@ from talos_sts.cli import main
 from talos_sts.config import parse_value
 from talos_sts.errors import ConfigError
 from talos_sts.sweep import check_address, parse_grid, split_values
+from tests.test_golden import check_golden, output_keys
 
 ray = pytest.importorskip("ray")
 
@@ -53,6 +54,7 @@ def two_cells(local_ray: None, tmp_path_factory: pytest.TempPathFactory) -> Path
 
 
 def test_a_two_cell_grid_writes_the_table_the_json_and_each_run(two_cells: Path) -> None:
+    check_golden("sweep", output_keys(two_cells))
     rows = _rows(two_cells)
     assert [r["scene.seat_height"] for r in rows] == ["0.32", "0.40"]
     for r in rows:
