@@ -44,14 +44,14 @@ import mujoco.rollout
 import numpy as np
 from numpy.typing import NDArray
 
-from talos_sts.costs import total_cost
 from talos_sts.io import dumps_json
 from talos_sts.optimize import minimize
-from talos_sts.retarget import demo_trajectory
-from talos_sts.scene import SceneConfig, TalosScene, build_scene
-from talos_sts.sim import Simulator
-from talos_sts.standup import StandUpConfig, StandUpProblem
-from talos_sts.trajectory import JointTrajectory, builtin_standup
+from talos_sts.pipeline.retarget import demo_trajectory
+from talos_sts.problem.costs import total_cost
+from talos_sts.problem.standup import StandUpConfig, StandUpProblem
+from talos_sts.problem.trajectory import JointTrajectory, builtin_standup
+from talos_sts.robot.scene import SceneConfig, TalosScene, build_scene
+from talos_sts.robot.sim import Simulator
 
 log = logging.getLogger("bench")
 
@@ -182,10 +182,11 @@ def load_avg() -> list[float] | None:
 
 
 def default_demonstration(scene: TalosScene) -> tuple[JointTrajectory, str]:
-    """The bundled demonstration retargeted onto TALOS (:func:`talos_sts.retarget.demo_trajectory`,
-    the one loader the CLI and the demo use too), and where it came from."""
+    """The bundled demonstration retargeted onto TALOS
+    (:func:`talos_sts.pipeline.retarget.demo_trajectory`, the one loader the CLI and the demo use
+    too), and where it came from."""
     traj, _ = demo_trajectory(scene)
-    return traj, "talos_sts.retarget.demo_trajectory"
+    return traj, "talos_sts.pipeline.retarget.demo_trajectory"
 
 
 def sample_weights(problem: StandUpProblem, n: int, seed: int) -> FloatArray:

@@ -9,10 +9,10 @@ import mujoco.rollout
 import numpy as np
 import pytest
 
-from talos_sts.balance import BalanceConfig
 from talos_sts.errors import ConfigError
-from talos_sts.scene import SceneConfig, TalosScene, build_scene
-from talos_sts.sim import HELPER_CTRL_SPEC, Simulator
+from talos_sts.robot.balance import BalanceConfig
+from talos_sts.robot.scene import SceneConfig, TalosScene, build_scene
+from talos_sts.robot.sim import HELPER_CTRL_SPEC, Simulator
 
 ON = BalanceConfig(mode="com")
 
@@ -124,7 +124,7 @@ def test_the_strongest_allowed_gains_fail_as_a_verdict_not_a_crash(scene):
         hip_deadband_m=0.0,
     )
     strong = dataclasses.replace(scene, config=dataclasses.replace(scene.config, balance=hot))
-    from talos_sts.verdict import judge
+    from talos_sts.robot.verdict import judge
 
     steps = 200
     with Simulator(strong) as sim:

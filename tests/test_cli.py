@@ -199,9 +199,10 @@ def test_the_help_examples_parse_and_their_settings_are_valid(
 ) -> None:
     import shlex
 
-    from talos_sts.cli import EPILOG, _configs
+    from talos_sts.cli import EPILOG
     from talos_sts.config import from_dict
-    from talos_sts.standup import StandUpConfig
+    from talos_sts.pipeline.settings import command_configs
+    from talos_sts.problem.standup import StandUpConfig
 
     with pytest.raises(SystemExit):
         main(["optimize", "--help"])
@@ -210,7 +211,7 @@ def test_the_help_examples_parse_and_their_settings_are_valid(
     assert len(examples) >= 10
     for example in examples:
         args = build_parser().parse_args(shlex.split(example)[1:])
-        _, problem, _ = _configs(args, solver_section=args.command == "optimize")
+        _, problem, _ = command_configs(args, solver_section=args.command == "optimize")
         from_dict(StandUpConfig, problem)
 
 
@@ -271,12 +272,12 @@ def test_an_unusable_out_is_a_clear_error_before_any_work(
     argv: list[str],
     kind: str,
 ) -> None:
-    import talos_sts.scene
+    import talos_sts.robot.scene
 
     def no_work(*a: object, **k: object) -> None:
         raise AssertionError("work started before the output folder was checked")
 
-    monkeypatch.setattr(talos_sts.scene, "build_scene", no_work)
+    monkeypatch.setattr(talos_sts.robot.scene, "build_scene", no_work)
     out = _unusable_out(tmp_path, kind)
     flag = [] if argv[0] == "model-info" else ["--out"]
     try:
@@ -346,12 +347,12 @@ def test_importing_the_cli_does_not_load_mujoco() -> None:
 def test_a_stopped_robustness_check_still_writes_the_result(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, failure: BaseException, code: int
 ) -> None:
-    import talos_sts.runs
+    import talos_sts.pipeline.runs
 
     def stop(*a: object, **k: object) -> None:
         raise failure
 
-    monkeypatch.setattr(talos_sts.runs, "check_robustness", stop)
+    monkeypatch.setattr(talos_sts.pipeline.runs, "check_robustness", stop)
     out = tmp_path / "ga"
     (out / "notes.txt").parent.mkdir()
     (out / "notes.txt").write_text("mine")

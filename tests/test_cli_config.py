@@ -7,7 +7,7 @@ from typing import Any
 
 import pytest
 
-import talos_sts.cli as cli
+import talos_sts.pipeline.settings as settings
 from talos_sts.cli import main
 
 
@@ -24,7 +24,9 @@ def no_work(monkeypatch: pytest.MonkeyPatch) -> list[Any]:
         seen.append(cfg)
         raise _WorkStarted
 
-    monkeypatch.setattr("talos_sts.scene.build_scene", build_scene)  # imported inside commands
+    monkeypatch.setattr(
+        "talos_sts.robot.scene.build_scene", build_scene
+    )  # imported inside commands
     return seen
 
 
@@ -103,14 +105,14 @@ def test_rbf_and_problem_m_may_agree_and_rbf_defaults_to_6(
     tmp_path: Path, no_work: list[Any], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     made: list[Any] = []
-    real = cli.from_dict
+    real = settings.from_dict
 
     def spy(cls: type, data: Any) -> Any:
         cfg: Any = real(cls, data)
         made.append(cfg)
         return cfg
 
-    monkeypatch.setattr(cli, "from_dict", spy)
+    monkeypatch.setattr(settings, "from_dict", spy)
     out = ["--out", str(tmp_path / "o")]
     for argv, m in (
         (["--rbf", "4", "--set", "problem.m=4"], 4),

@@ -9,10 +9,10 @@ from typing import Any
 import pytest
 
 from talos_sts.config import from_dict, load_sections, merge, parse_overrides, save_sections
-from talos_sts.costs import CostWeights
 from talos_sts.errors import ConfigError
-from talos_sts.scene import SceneConfig
-from talos_sts.standup import StandUpConfig
+from talos_sts.problem.costs import CostWeights
+from talos_sts.problem.standup import StandUpConfig
+from talos_sts.robot.scene import SceneConfig
 
 
 @pytest.mark.parametrize("suffix", [".toml", ".json"])
@@ -164,7 +164,7 @@ def test_gains_are_checked_per_group() -> None:
 
 
 def test_retarget_config_is_checked_too() -> None:
-    from talos_sts.retarget import RetargetConfig
+    from talos_sts.pipeline.retarget import RetargetConfig
 
     for field, value in [("time_scale", NAN), ("dt", 0.0), ("blend_s", INF), ("dt", 1e-9)]:
         kwargs: dict[str, Any] = {field: value}

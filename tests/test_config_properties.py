@@ -14,7 +14,6 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from talos_sts.cli import SECTIONS
 from talos_sts.config import (
     RANGES,
     Items,
@@ -25,11 +24,12 @@ from talos_sts.config import (
     merge,
     parse_overrides,
 )
-from talos_sts.costs import CostWeights
 from talos_sts.errors import ConfigError
 from talos_sts.optimize import SOLVERS
-from talos_sts.scene import SceneConfig
-from talos_sts.standup import StandUpConfig
+from talos_sts.pipeline.settings import SECTIONS
+from talos_sts.problem.costs import CostWeights
+from talos_sts.problem.standup import StandUpConfig
+from talos_sts.robot.scene import SceneConfig
 
 SETTINGS = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 

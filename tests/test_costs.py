@@ -1,7 +1,8 @@
 import numpy as np
 import pytest
 
-from talos_sts.costs import (
+from talos_sts.errors import ConfigError
+from talos_sts.problem.costs import (
     CostWeights,
     foot_pitch_term,
     head_term,
@@ -9,7 +10,6 @@ from talos_sts.costs import (
     total_cost,
     weights_term,
 )
-from talos_sts.errors import ConfigError
 
 
 def test_terms_match_hand_computed_sums():
@@ -35,7 +35,7 @@ def test_negative_weights_are_rejected():
 
 
 def test_the_torque_term_is_zero_below_90_percent_and_counts_time_pinned_at_the_limit():
-    from talos_sts.costs import torque_term
+    from talos_sts.problem.costs import torque_term
 
     frac = np.zeros((2, 100, 3))
     frac[0] = 0.89  # every joint under 90 %: free
@@ -44,7 +44,7 @@ def test_the_torque_term_is_zero_below_90_percent_and_counts_time_pinned_at_the_
 
 
 def test_the_hand_contact_term_sums_both_hands_normal_forces():
-    from talos_sts.costs import hand_contact_term
+    from talos_sts.problem.costs import hand_contact_term
 
     left, right = np.array([[0.0, 10.0, 5.0]]), np.array([[1.0, 0.0, 0.0]])
     np.testing.assert_allclose(hand_contact_term(left, right), [16.0])

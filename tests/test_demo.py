@@ -16,16 +16,16 @@ from typing import Any
 import numpy as np
 import pytest
 
-from talos_sts.demo import (
+from talos_sts.pipeline.demo import (
     FILES,
     DemoBudget,
     load_demo_trajectory,
     run_demo,
     talos_sagittal_angles,
 )
-from talos_sts.render import rendering_available
-from talos_sts.sagittal import SAGITTAL_ANGLES, talos_targets_from_sagittal
-from talos_sts.scene import TalosScene
+from talos_sts.report.render import rendering_available
+from talos_sts.robot.sagittal import SAGITTAL_ANGLES, talos_targets_from_sagittal
+from talos_sts.robot.scene import TalosScene
 from tests.test_golden import check_golden, output_keys
 from tests.test_report import check_report_numbers, linked_files
 
@@ -259,7 +259,9 @@ def test_load_demo_trajectory_gives_the_synthetic_human_demonstration(scene: Tal
 def test_load_demo_trajectory_falls_back_without_retargeting(
     scene: TalosScene, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    monkeypatch.setitem(sys.modules, "talos_sts.retarget", None)  # import raises ImportError
+    monkeypatch.setitem(
+        sys.modules, "talos_sts.pipeline.retarget", None
+    )  # import raises ImportError
     traj, human, note = load_demo_trajectory(scene)
     assert human is None
     assert traj.source == "builtin stand-up"

@@ -8,13 +8,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-from talos_sts.balance import BalanceConfig
-from talos_sts.early_stop import EARLY_STOP_PENALTY, EarlyStop, early_stop_penalty
 from talos_sts.errors import ConfigError
-from talos_sts.scene import TalosScene
-from talos_sts.sim import Simulator
-from talos_sts.standup import StandUpConfig, StandUpProblem
-from talos_sts.trajectory import builtin_standup
+from talos_sts.problem.standup import StandUpConfig, StandUpProblem
+from talos_sts.problem.trajectory import builtin_standup
+from talos_sts.robot.balance import BalanceConfig
+from talos_sts.robot.early_stop import EARLY_STOP_PENALTY, EarlyStop, early_stop_penalty
+from talos_sts.robot.scene import TalosScene
+from talos_sts.robot.sim import Simulator
 
 STEPS = 400
 

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from talos_sts.errors import ConfigError
-from talos_sts.helper import (
+from talos_sts.problem.trajectory import builtin_standup
+from talos_sts.robot.helper import (
     MAX_ELEVATION_DEG,
     HelperConfig,
     direction_of,
@@ -13,8 +14,7 @@ from talos_sts.helper import (
     quat_z_to,
     summarize_pull,
 )
-from talos_sts.kinematics import arm_points
-from talos_sts.trajectory import builtin_standup
+from talos_sts.robot.kinematics import arm_points
 
 
 @pytest.mark.parametrize("bad", [float("nan"), float("inf"), 0.0, -5.0, 1e4])

@@ -1,4 +1,4 @@
-"""Retargeting by whole-body IK (talos_sts.ik): a motion TALOS can balance, in the human's style."""
+"""Retargeting by whole-body IK (talos_sts.pipeline.ik): a motion TALOS can balance, in the human's style."""
 
 from __future__ import annotations
 
@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from talos_sts.errors import RetargetError
-from talos_sts.ik import signed_distance, solve_motion, support_polygon
-from talos_sts.kinematics import SIDES, feet_fixed_qpos
-from talos_sts.retarget import RetargetConfig, Retargeted, retarget_file, write_retarget
-from talos_sts.scene import TalosScene
+from talos_sts.pipeline.ik import signed_distance, solve_motion, support_polygon
+from talos_sts.pipeline.retarget import RetargetConfig, Retargeted, retarget_file, write_retarget
+from talos_sts.robot.kinematics import SIDES, feet_fixed_qpos
+from talos_sts.robot.scene import TalosScene
 from tests.test_motion_real import REAL, needs_real
 
 

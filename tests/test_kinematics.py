@@ -4,7 +4,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from talos_sts.kinematics import aim_arms, arm_points, feet_fixed_qpos
+from talos_sts.robot.kinematics import aim_arms, arm_points, feet_fixed_qpos
 
 
 def test_feet_fixed_placement_puts_the_soles_flat_on_the_floor_with_the_ankles_at_the_origin(scene):

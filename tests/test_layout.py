@@ -95,7 +95,7 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
 
 def test_the_graph_sees_the_imports():
     graph = import_graph()
-    assert "talos_sts.kinematics" in graph["talos_sts.scene"]
+    assert "talos_sts.robot.kinematics" in graph["talos_sts.robot.scene"]
     assert "talos_sts.optimize.base" in graph["talos_sts.optimize"]
 
 

@@ -24,7 +24,12 @@ from talos_sts.motion.bvh import read_bvh
 from talos_sts.motion.c3d import read_c3d, write_c3d
 from talos_sts.motion.motive_csv import read_motive_csv, write_motive_csv
 from talos_sts.motion.trc import read_trc, write_trc
-from talos_sts.trajectory import ForceProfile, JointTrajectory, read_force_csv, read_trajectory_csv
+from talos_sts.problem.trajectory import (
+    ForceProfile,
+    JointTrajectory,
+    read_force_csv,
+    read_trajectory_csv,
+)
 
 FUZZ = settings(
     max_examples=40,

@@ -24,7 +24,7 @@ from talos_sts.motion import (
     write_motive_csv,
     write_trc,
 )
-from talos_sts.trajectory import read_force_csv
+from talos_sts.problem.trajectory import read_force_csv
 
 
 @pytest.fixture(scope="module")

@@ -280,7 +280,7 @@ def test_resume_does_not_reevaluate_the_logged_points(tmp_path: Path) -> None:
 
 class _FakeScene:
     def __init__(self, seat_height: float) -> None:
-        from talos_sts.scene import SceneConfig
+        from talos_sts.robot.scene import SceneConfig
 
         self.config = SceneConfig(seat_height=seat_height)
 
@@ -289,7 +289,7 @@ class _ScenedProblem(FunctionProblem):
     """A cheap problem that carries a scene config, a problem config and targets."""
 
     def __init__(self, seat_height: float = 0.36, head: float = 1.0, bump: float = 0.0) -> None:
-        from talos_sts.costs import CostWeights
+        from talos_sts.problem.costs import CostWeights
 
         super().__init__(rosenbrock, lower=[-2.0] * 3, upper=[2.0] * 3, x0=[-1.0] * 3)
         self.scene = _FakeScene(seat_height)

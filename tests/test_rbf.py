@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from talos_sts.errors import ConfigError, TrajectoryError
-from talos_sts.rbf import (
+from talos_sts.problem.rbf import (
     RBFBasis,
     default_widths,
     fit_weights,

@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from PIL import Image
 
 from talos_sts.errors import ConfigError, RenderError, TrajectoryError
-from talos_sts.render import (
+from talos_sts.report.render import (
     INSTALL_HINT,
     Camera,
     FrameRenderer,
@@ -28,7 +28,7 @@ from talos_sts.render import (
     rendering_available,
     write_mp4,
 )
-from talos_sts.scene import TalosScene, build_scene
+from talos_sts.robot.scene import TalosScene, build_scene
 
 W, H = 160, 120
 
@@ -63,7 +63,7 @@ def frames(scene: TalosScene) -> dict[str, NDArray[np.uint8]]:
 def _run_probe(env: dict[str, str]) -> dict[str, object]:
     code = (
         "import json, os\n"
-        "from talos_sts.render import rendering_available\n"
+        "from talos_sts.report.render import rendering_available\n"
         "ok, msg = rendering_available()\n"
         "print(json.dumps({'ok': ok, 'msg': msg, 'gl': os.environ.get('MUJOCO_GL')}))\n"
     )

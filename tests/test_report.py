@@ -12,7 +12,7 @@ from typing import Any
 
 import pytest
 
-from talos_sts.report import DASH, build_html, format_value, lookup, write_report
+from talos_sts.report.report import DASH, build_html, format_value, lookup, write_report
 
 # Digits allowed in text outside data-key elements: the paper's figure numbers.
 ALLOWED_FREE_NUMBERS = {"3", "4", "5"}

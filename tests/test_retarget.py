@@ -1,7 +1,7 @@
 import numpy as np
 
-from talos_sts.retarget import retarget_file, write_retarget
-from talos_sts.sagittal import talos_targets_from_sagittal
+from talos_sts.pipeline.retarget import retarget_file, write_retarget
+from talos_sts.robot.sagittal import talos_targets_from_sagittal
 from tests.test_golden import check_golden, output_keys
 
 

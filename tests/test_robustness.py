@@ -2,15 +2,15 @@ import numpy as np
 import pytest
 
 from talos_sts.errors import ConfigError
-from talos_sts.robustness import (
+from talos_sts.pipeline.robustness import (
     DEFAULT_PERTURBATIONS,
     Perturbation,
     check_robustness,
     shifted,
     summary_line,
 )
-from talos_sts.standup import StandUpConfig, StandUpProblem
-from talos_sts.trajectory import builtin_standup
+from talos_sts.problem.standup import StandUpConfig, StandUpProblem
+from talos_sts.problem.trajectory import builtin_standup
 
 
 @pytest.fixture(scope="module")
@@ -82,7 +82,7 @@ def test_perturbations_have_readable_labels():
 
 
 def test_the_summary_names_the_failed_replays_only_when_some_stood():
-    from talos_sts.robustness import RobustnessCheck
+    from talos_sts.pipeline.robustness import RobustnessCheck
 
     a, b = Perturbation("pull_scale", 0.8), Perturbation("pull_shift_s", 0.1)
     checks = [RobustnessCheck(a, False, 1.0), RobustnessCheck(b, True, 1.0)]

@@ -1,4 +1,4 @@
-"""talos_sts.sagittal: the human -> TALOS mapping and its inverse."""
+"""talos_sts.robot.sagittal: the human -> TALOS mapping and its inverse."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from talos_sts.sagittal import (
+from talos_sts.robot.sagittal import (
     SAGITTAL_ANGLES,
     sagittal_from_talos_targets,
     talos_targets_from_sagittal,

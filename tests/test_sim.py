@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from talos_sts.errors import SimulationError, TrajectoryError
-from talos_sts.sim import Simulator, check_finite
+from talos_sts.robot.sim import Simulator, check_finite
 
 
 def _hold(scene, qpos, steps):
@@ -95,7 +95,7 @@ def test_sparse_jacobians_chosen_for_speed_simulate_the_same_stand_up_as_dense(s
 
     import mujoco
 
-    from talos_sts.trajectory import builtin_standup
+    from talos_sts.problem.trajectory import builtin_standup
 
     assert scene.model.opt.jacobian == mujoco.mjtJacobian.mjJAC_SPARSE
     dense_model = copy.deepcopy(scene.model)

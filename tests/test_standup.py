@@ -3,8 +3,8 @@ import pytest
 
 from talos_sts.errors import ConfigError
 from talos_sts.optimize import minimize
-from talos_sts.standup import StandUpConfig, StandUpProblem
-from talos_sts.trajectory import builtin_standup
+from talos_sts.problem.standup import StandUpConfig, StandUpProblem
+from talos_sts.problem.trajectory import builtin_standup
 
 
 @pytest.fixture(scope="module")
@@ -77,7 +77,7 @@ def test_a_points_pull_does_not_depend_on_its_batch(problem):
 
 
 def test_a_pull_made_by_known_weights_is_fitted_back_to_them(problem):
-    from talos_sts.trajectory import ForceProfile
+    from talos_sts.problem.trajectory import ForceProfile
 
     w_true = np.array([10.0, 150.0, 90.0, 5.0])  # the fixture's m = 4
     force = problem.hand_force(w_true[None])[0]
@@ -88,7 +88,7 @@ def test_a_pull_made_by_known_weights_is_fitted_back_to_them(problem):
 
 
 def test_a_fitted_initial_guess_stays_inside_the_bounds(scene, sim):
-    from talos_sts.trajectory import ForceProfile
+    from talos_sts.problem.trajectory import ForceProfile
 
     p = StandUpProblem(scene, builtin_standup(scene), StandUpConfig(upper=100.0, settle_s=0.1), sim)
     t = np.linspace(0.0, p.motion_s, 50)
@@ -98,7 +98,7 @@ def test_a_fitted_initial_guess_stays_inside_the_bounds(scene, sim):
 
 
 def test_torque_and_hand_contact_terms_join_j_when_weighted(scene, sim):
-    from talos_sts.costs import CostWeights
+    from talos_sts.problem.costs import CostWeights
 
     k = CostWeights(torque=10.0, hand_contact=0.01)
     cfg = StandUpConfig(m=4, settle_s=0.2, k=k)
@@ -119,7 +119,7 @@ def test_torque_and_hand_contact_terms_join_j_when_weighted(scene, sim):
 
 
 def test_robust_design_scores_the_mean_or_worst_of_the_perturbed_replays(scene, sim):
-    from talos_sts.costs import total_cost
+    from talos_sts.problem.costs import total_cost
 
     traj = builtin_standup(scene)
     nominal = StandUpProblem(scene, traj, StandUpConfig(m=4, settle_s=0.2), sim)
@@ -139,14 +139,14 @@ def test_robust_design_scores_the_mean_or_worst_of_the_perturbed_replays(scene, 
 
 
 def test_a_shifted_pull_replay_matches_a_shifted_force_profile(scene, sim):
-    from talos_sts.standup import shifted
+    from talos_sts.problem.standup import shifted
 
     traj = builtin_standup(scene)
     cfg = StandUpConfig(m=4, settle_s=0.2, pull_shifts_s=(0.1,))
     p = StandUpProblem(scene, traj, cfg, sim)
     x = np.array([[0.0, 80.0, 80.0, 0.0]])
     res = sim.rollout(p.targets, shifted(p.time, p.hand_force(x)[0], 0.1)[None])
-    from talos_sts.costs import total_cost
+    from talos_sts.problem.costs import total_cost
 
     np.testing.assert_allclose(p.evaluate(x).fun, total_cost(p.terms_of(x, res), p.config.k)[0])
 
@@ -162,8 +162,8 @@ def test_bad_robust_design_settings_are_config_errors(kwargs):
 
 @pytest.mark.parametrize("solver", ["slsqp", "ga", "cmaes"])
 def test_every_solver_keeps_the_pull_within_the_helpers_capacity(solver):
-    from talos_sts.helper import HelperConfig
-    from talos_sts.scene import SceneConfig, build_scene
+    from talos_sts.robot.helper import HelperConfig
+    from talos_sts.robot.scene import SceneConfig, build_scene
 
     weak = build_scene(SceneConfig(helper=HelperConfig(capacity_per_hand_N=40.0)))
     p = StandUpProblem(weak, builtin_standup(weak, duration=1.0), StandUpConfig(m=3, settle_s=0.1))

@@ -1,9 +1,9 @@
 import mujoco
 import numpy as np
 
-from talos_sts.sim import STATE_SPEC
-from talos_sts.torques import joint_torques, saturated, summary_line, torque_usage
-from talos_sts.trajectory import builtin_standup
+from talos_sts.problem.trajectory import builtin_standup
+from talos_sts.robot.sim import STATE_SPEC
+from talos_sts.robot.torques import joint_torques, saturated, summary_line, torque_usage
 
 
 def _standup(scene, sim, pull, steps=400):

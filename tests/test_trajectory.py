@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from talos_sts.errors import TrajectoryError
-from talos_sts.trajectory import (
+from talos_sts.problem.trajectory import (
     DRIVEN_JOINTS,
     ForceProfile,
     JointTrajectory,
@@ -72,7 +72,7 @@ def test_negative_pull_is_rejected():
 
 def test_a_pull_above_the_actuator_range_or_outside_the_motion_is_refused_not_changed():
     from talos_sts.errors import TrajectoryError
-    from talos_sts.trajectory import ForceProfile
+    from talos_sts.problem.trajectory import ForceProfile
 
     times = (np.arange(1, 2001) * 0.002).astype(np.float64)  # 4 s
     big = ForceProfile(np.array([0.0, 1.0]), np.full((2, 2), 700.0), source="big.csv")

@@ -8,7 +8,7 @@ import sys
 
 # MuJoCo picks its GL backend once, when it is first imported: default to EGL (off-screen, works
 # on a CPU with Mesa) before any submodule imports mujoco. MuJoCo rejects egl off Linux. This is
-# the one place the default is set; talos_sts.render reads the two facts recorded first (whether
+# the one place the default is set; report.render reads the two facts recorded first (whether
 # the user chose a backend, whether mujoco was imported before talos_sts) to explain failures.
 MUJOCO_GL_WAS_SET = "MUJOCO_GL" in os.environ
 MUJOCO_PREIMPORTED = "mujoco" in sys.modules

@@ -2,11 +2,11 @@
 
 A config file has one table per section, named after the dataclass it fills::
 
-    [scene]            # talos_sts.scene.SceneConfig
+    [scene]            # talos_sts.robot.scene.SceneConfig
     seat_height = 0.32
-    [problem]          # talos_sts.standup.StandUpConfig
+    [problem]          # talos_sts.problem.standup.StandUpConfig
     m = 20
-    [problem.k]        # talos_sts.costs.CostWeights
+    [problem.k]        # talos_sts.problem.costs.CostWeights
     head = 2.0
 
 On the command line ``--set scene.seat_height=0.32 --set problem.k.head=2`` does the same.

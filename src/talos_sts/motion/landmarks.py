@@ -86,7 +86,6 @@ from typing import Any, Final
 import numpy as np
 
 from talos_sts.errors import ConfigError, MotionFileError
-from talos_sts.kinematics import SIDES as KINEMATIC_SIDES
 from talos_sts.motion.types import (
     ANGLE_NAMES,
     POINT_KINDS,
@@ -94,6 +93,7 @@ from talos_sts.motion.types import (
     motion_file_error,
     read_text,
 )
+from talos_sts.robot.kinematics import SIDES as KINEMATIC_SIDES
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -102,7 +102,7 @@ else:  # pragma: no cover - Python 3.10 uses the backport declared in pyproject.
 
 log = logging.getLogger(__name__)
 
-SIDES: Final[tuple[str, ...]] = KINEMATIC_SIDES  # one list: talos_sts.kinematics
+SIDES: Final[tuple[str, ...]] = KINEMATIC_SIDES  # one list: talos_sts.robot.kinematics
 SIDED_LANDMARKS: Final[tuple[str, ...]] = (
     "toe",
     "heel",

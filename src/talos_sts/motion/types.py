@@ -22,12 +22,12 @@ from typing import Final
 import numpy as np
 
 from talos_sts.errors import MotionFileError, TalosStsError
-from talos_sts.sagittal import SAGITTAL_ANGLES
+from talos_sts.robot.sagittal import SAGITTAL_ANGLES
 
 log = logging.getLogger(__name__)
 
 #: The six angles, in the order of every table, array and CSV in this package.
-ANGLE_NAMES: Final[tuple[str, ...]] = SAGITTAL_ANGLES  # one list: talos_sts.sagittal
+ANGLE_NAMES: Final[tuple[str, ...]] = SAGITTAL_ANGLES  # one list: talos_sts.robot.sagittal
 
 #: What a point of a :class:`Motion` is. Landmark candidates can ask for one kind
 #: (``"LShin@joint"``), because some systems use one name for a marker and for a joint.

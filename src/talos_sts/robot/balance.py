@@ -42,7 +42,7 @@ Gains beyond the ranges of :data:`talos_sts.config.RANGES` are refused; within t
 that makes TALOS fall or the simulation diverge is a failed verdict (a diverged rollout is
 marked and scored as such), never a crash.
 
-In the simulation the loop runs in chunks (:class:`talos_sts.sim.Simulator`): the batch is
+In the simulation the loop runs in chunks (:class:`talos_sts.robot.sim.Simulator`): the batch is
 rolled forward ``chunk_steps`` steps in C threads, the correction of every rollout is computed
 here in NumPy from the chunk's last sensor row, and it is held over the next chunk.
 """
@@ -60,7 +60,7 @@ from numpy.typing import NDArray
 
 from talos_sts.config import check_fields
 from talos_sts.errors import ConfigError
-from talos_sts.kinematics import SIDES, SOLE_HALF_LENGTH, com_ahead_of_soles
+from talos_sts.robot.kinematics import SIDES, SOLE_HALF_LENGTH, com_ahead_of_soles
 
 
 class _SensorSlot(Protocol):
@@ -71,7 +71,7 @@ class _SensorSlot(Protocol):
 
 
 class SceneView(Protocol):
-    """What the controller reads of a compiled :class:`talos_sts.scene.TalosScene` (a protocol,
+    """What the controller reads of a compiled :class:`.scene.TalosScene` (a protocol,
     so that this module, which the scene's config imports, does not import the scene back)."""
 
     @property

@@ -79,7 +79,7 @@ INSTALL_HINT = (
     "environment before Python starts (or MUJOCO_GL=osmesa with 'apt-get install libosmesa6')."
 )
 
-# Geom groups of the scene (see talos_sts.scene): 0 world, 1 visual meshes, 3 collision
+# Geom groups of the scene (see talos_sts.robot.scene): 0 world, 1 visual meshes, 3 collision
 # primitives, 4 hidden collision meshes; sites are group 5.
 _HIDDEN_GEOM_GROUPS = (3, 4)
 _HIDDEN_SITE_GROUPS = (5,)
@@ -170,7 +170,8 @@ def _failure_message(what: str, exc: BaseException | None) -> str:
         parts[0] += f": {type(exc).__name__}: {str(exc).strip() or 'no message'}"
     if _MUJOCO_PREIMPORTED and not _MUJOCO_GL_WAS_SET and not _late_egl_switch():
         parts.append(
-            "mujoco was imported before talos_sts.render with MUJOCO_GL unset, so MuJoCo chose "
+            "mujoco was imported before talos_sts.report.render with MUJOCO_GL unset, so MuJoCo "
+            "chose "
             "GLFW (needs a display); export MUJOCO_GL=egl before starting Python."
         )
     parts.append(INSTALL_HINT)
@@ -297,7 +298,7 @@ class FrameRenderer:
                 names = [self.model.camera(i).name for i in range(self.model.ncam)]
                 raise ConfigError(
                     f"the model has no camera {camera!r}; it has {names or 'none'}, "
-                    "or pass a talos_sts.render.Camera"
+                    "or pass a talos_sts.report.render.Camera"
                 )
             self._cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
             self._cam.fixedcamid = cam_id

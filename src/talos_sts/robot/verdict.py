@@ -16,13 +16,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from talos_sts.errors import ConfigError
-from talos_sts.kinematics import (
+from talos_sts.robot.kinematics import (
     SIDES,
     SOLE_HALF_LENGTH,
     tilt_deg,  # re-exported: verdict.tilt_deg is public
 )
-from talos_sts.scene import TalosScene
-from talos_sts.sim import RolloutResult, Simulator
+from talos_sts.robot.scene import TalosScene
+from talos_sts.robot.sim import RolloutResult, Simulator
 
 
 @dataclass(frozen=True)

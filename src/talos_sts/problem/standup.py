@@ -10,7 +10,7 @@ holding the hands); the head and torso terms make a pull that topples TALOS cost
 
 ``early_stop`` (off by default): ``evaluate`` drops a candidate from the batch once TALOS is
 down and scores it J on its held series plus a penalty growing with how early it fell
-(:mod:`talos_sts.early_stop`); ``simulate`` (the verdict's rollout) always runs in full.
+(:mod:`talos_sts.robot.early_stop`); ``simulate`` (the verdict's rollout) always runs in full.
 """
 
 from __future__ import annotations
@@ -22,7 +22,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from talos_sts.config import check_fields, check_rollout_steps
-from talos_sts.costs import (
+from talos_sts.errors import ConfigError
+from talos_sts.optimize.problem import BatchProblem, Evaluation
+from talos_sts.problem.costs import (
     CostWeights,
     foot_pitch_term,
     hand_contact_term,
@@ -32,16 +34,14 @@ from talos_sts.costs import (
     total_cost,
     weights_term,
 )
-from talos_sts.early_stop import EarlyStop, early_stop_penalty
-from talos_sts.errors import ConfigError
-from talos_sts.kinematics import SIDES
-from talos_sts.optimize.problem import BatchProblem, Evaluation
-from talos_sts.rbf import RBFBasis
-from talos_sts.scene import TalosScene
-from talos_sts.sim import RolloutResult, Simulator
-from talos_sts.torques import servo_torques
-from talos_sts.trajectory import ForceProfile, JointTrajectory
-from talos_sts.verdict import foot_pitch, measure
+from talos_sts.problem.rbf import RBFBasis
+from talos_sts.problem.trajectory import ForceProfile, JointTrajectory
+from talos_sts.robot.early_stop import EarlyStop, early_stop_penalty
+from talos_sts.robot.kinematics import SIDES
+from talos_sts.robot.scene import TalosScene
+from talos_sts.robot.sim import RolloutResult, Simulator
+from talos_sts.robot.torques import servo_torques
+from talos_sts.robot.verdict import foot_pitch, measure
 
 log = logging.getLogger(__name__)
 
@@ -72,7 +72,7 @@ class StandUpConfig:
     pull_scales: tuple[float, ...] = (1.0,)
     pull_shifts_s: tuple[float, ...] = (0.0,)
     robust: str = "mean"
-    # Simulate less (talos_sts.early_stop): a candidate whose TALOS is down stops early.
+    # Simulate less (talos_sts.robot.early_stop): a candidate whose TALOS is down stops early.
     early_stop: bool = False
 
     def __post_init__(self) -> None:

@@ -30,23 +30,23 @@ import numpy as np
 from numpy.typing import NDArray
 
 from talos_sts import io
-from talos_sts.helper import PullSummary, summarize_pull
-from talos_sts.kinematics import SIDES
 from talos_sts.optimize import OptimizeResult, ProgressCallback, minimize
-from talos_sts.robustness import RobustnessCheck, check_robustness
-from talos_sts.robustness import summary_line as robustness_line
-from talos_sts.scene import SceneConfig, TalosScene
-from talos_sts.sim import RolloutResult, Simulator
-from talos_sts.standup import StandUpConfig, StandUpProblem
-from talos_sts.torques import (
+from talos_sts.pipeline.robustness import RobustnessCheck, check_robustness
+from talos_sts.pipeline.robustness import summary_line as robustness_line
+from talos_sts.problem.standup import StandUpConfig, StandUpProblem
+from talos_sts.problem.trajectory import FORCE_COMPONENT_COLUMNS, JointTrajectory
+from talos_sts.robot.helper import PullSummary, summarize_pull
+from talos_sts.robot.kinematics import SIDES
+from talos_sts.robot.scene import SceneConfig, TalosScene
+from talos_sts.robot.sim import RolloutResult, Simulator
+from talos_sts.robot.torques import (
     JointTorqueUsage,
     joint_torques,
     saturated_dicts,
     summary_line,
     torque_usage,
 )
-from talos_sts.trajectory import FORCE_COMPONENT_COLUMNS, JointTrajectory
-from talos_sts.verdict import StandVerdict, judge
+from talos_sts.robot.verdict import StandVerdict, judge
 
 log = logging.getLogger(__name__)
 
@@ -144,7 +144,7 @@ def optimize_standup(
     robustness: bool = True,
 ) -> RunOutcome:
     """Solve the stand-up problem, judge the best pull and (``robustness``) replay it under the
-    perturbations of :mod:`talos_sts.robustness`."""
+    perturbations of :mod:`talos_sts.pipeline.robustness`."""
     if problem is None or problem.config != config or problem.trajectory is not trajectory:
         problem = StandUpProblem(scene, trajectory, config)
     fun0 = float(problem.evaluate(problem.x0[None]).fun[0])
@@ -203,9 +203,9 @@ def run_optimization(
     pull and write the run's files to ``out`` (see :func:`write_run`). ``nthread``: rollout
     threads (default all cores); ``note``: where the progress messages go (default nowhere).
     ``talos-sts sweep`` runs every cell through this same function."""
-    from talos_sts.cli import CHECKPOINT_FILE, load_motion_trajectory  # the CLI's rules, one copy
-    from talos_sts.scene import build_scene
-    from talos_sts.trajectory import read_force_csv
+    from talos_sts.pipeline.settings import CHECKPOINT_FILE, load_motion_trajectory
+    from talos_sts.problem.trajectory import read_force_csv
+    from talos_sts.robot.scene import build_scene
 
     say = note or (lambda _msg: None)
     initial = read_force_csv(initial_force) if initial_force else None
@@ -338,7 +338,7 @@ def write_run(outcome: RunOutcome, out_dir: Path) -> dict[str, Any]:
 
 
 def _write_run_files(outcome: RunOutcome, rs: io.ResultSet) -> dict[str, Any]:
-    from talos_sts.plots import plot_convergence
+    from talos_sts.report.plots import plot_convergence
 
     p = outcome.problem
     data = io.to_jsonable(result_dict(outcome))

@@ -7,7 +7,7 @@ mocap body (its orientation is the pull's direction), planned from the targets
 pulls in C threads with no Python per step; the serial path is the same physics stepped from
 Python, kept as the reference the batched path is tested against.
 
-With TALOS's own balance on (``scene.balance.mode = "com"``, :mod:`talos_sts.balance`) the
+With TALOS's own balance on (``scene.balance.mode = "com"``, :mod:`talos_sts.robot.balance`) the
 joint targets are corrected from the measured centre of mass: the batch is rolled forward in
 chunks of ``chunk_steps`` steps, each chunk one ``mujoco.rollout`` call in C threads (the
 persistent pool), and between chunks the correction of every rollout is computed in NumPy from
@@ -17,7 +17,7 @@ warm start from its own output); the serial reference does the same, so both agr
 caller of :meth:`Simulator.rollout` (the stand-up problem, the robustness replays, the CLI) gets
 the controller with the scene.
 
-With an early stop (``rollout(..., early_stop=...)``, :mod:`talos_sts.early_stop`) the same
+With an early stop (``rollout(..., early_stop=...)``, :mod:`talos_sts.robot.early_stop`) the same
 chunk loop runs (open loop too, in chunks of ``early_stop.chunk_steps``) and drops the rollouts
 in which TALOS is down from the remaining chunks; their series hold their last values. Open
 loop, every rollout of a chunk is then its own ``mujoco.rollout`` call (a Python thread per
@@ -40,13 +40,13 @@ import mujoco.rollout
 import numpy as np
 from numpy.typing import NDArray
 
-from talos_sts.balance import BalanceController, planned_com_x
 from talos_sts.errors import SimulationError, TrajectoryError
 from talos_sts.io import route_mujoco_warnings
-from talos_sts.scene import TalosScene
+from talos_sts.robot.balance import BalanceController, planned_com_x
+from talos_sts.robot.scene import TalosScene
 
 if TYPE_CHECKING:
-    from talos_sts.early_stop import EarlyStop
+    from talos_sts.robot.early_stop import EarlyStop
 
 log = logging.getLogger(__name__)
 route_mujoco_warnings()  # to logging, not MUJOCO_LOG.TXT in the current folder (keeps a user's)
@@ -226,7 +226,7 @@ class Simulator:
             joint_targets: (T, n_joints) position targets [rad], one row per step.
             hand_force: (N, T, 2) or (T, 2) pull magnitude [N] per hand (left, right).
             initial_state: (nstate,) full physics state; default: seated at rest.
-            early_stop: drop the rollouts in which TALOS is down (:mod:`talos_sts.early_stop`);
+            early_stop: drop the rollouts in which TALOS is down (:mod:`.early_stop`);
                 default: every rollout runs to the end.
         """
         ctrl = self.controls(joint_targets, hand_force)

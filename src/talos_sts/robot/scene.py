@@ -11,7 +11,7 @@ first version (v1 arms 44.6/22.3/17.9/17.9 N m, torso 78 N m, 90.3 kg), kept as 
 Mass and every limit come from the URDF.
 
 Pull: ``pull_direction="helper"`` (default) is a person in front who holds both hands and pulls
-toward their own shoulders, forward and level-or-up by construction (:mod:`talos_sts.helper`);
+toward their own shoulders, forward and level-or-up by construction (:mod:`talos_sts.robot.helper`);
 a mocap body ``helper`` carries the pull direction as its orientation, set every step.
 ``"forearm"`` is the paper's literal reading: the pull acts along each forearm (elbow to
 wrist) and turns with it, so with hanging arms it points down.
@@ -40,11 +40,11 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from talos_sts.balance import BalanceConfig
 from talos_sts.config import check_fields
 from talos_sts.errors import ConfigError, ModelError
-from talos_sts.helper import PULL_DIRECTIONS, HelperConfig, PullPlan, plan_pull
-from talos_sts.kinematics import (
+from talos_sts.robot.balance import BalanceConfig
+from talos_sts.robot.helper import PULL_DIRECTIONS, HelperConfig, PullPlan, plan_pull
+from talos_sts.robot.kinematics import (
     SIDES,
     SOLE_HALF_LENGTH,
     aim_arms,
@@ -130,7 +130,7 @@ class SceneConfig:
     armature: float = 0.05  # [kg m^2] reflected rotor inertia on every joint, for stiff servos
     pull_direction: str = "helper"
     helper: HelperConfig = field(default_factory=HelperConfig)
-    # TALOS's own balance (talos_sts.balance): "off" is open loop, "com" corrects the ankle
+    # TALOS's own balance (talos_sts.robot.balance): "off" is open loop, "com" corrects the ankle
     # and hip targets from the measured centre of mass once the feet bear the weight.
     balance: BalanceConfig = field(default_factory=BalanceConfig)
 
@@ -447,7 +447,7 @@ def seated_joint_targets(config: SceneConfig, legs: dict[str, float]) -> dict[st
     The thigh slope follows from the seat: hip height = seat + thigh radius, knee height =
     ankle-to-sole + shank cos(tilt); the feet are flat and ``shank_tilt_deg`` behind the knee.
     """
-    from talos_sts.sagittal import talos_targets_from_sagittal
+    from talos_sts.robot.sagittal import talos_targets_from_sagittal
 
     beta = math.radians(config.shank_tilt_deg)
     knee_h = legs["ankle_to_sole"] + legs["shank"] * math.cos(beta)
@@ -472,7 +472,7 @@ def seated_joint_targets(config: SceneConfig, legs: dict[str, float]) -> dict[st
 
 def standing_joint_targets(config: SceneConfig, ankle_offset: float = 0.0) -> dict[str, float]:
     """Joint angles [rad] of upright standing, legs straight, arms as in the seated pose."""
-    from talos_sts.sagittal import talos_targets_from_sagittal
+    from talos_sts.robot.sagittal import talos_targets_from_sagittal
 
     sag = talos_targets_from_sagittal(
         0.0,

@@ -4,7 +4,7 @@ Where the pull points. A person in front can only pull toward themselves: forwar
 up, never back toward the robot nor down at its hands. The helper here pulls along their own
 arms, toward their shoulders ``S(x)`` (world frame: x forward from the midpoint of TALOS's
 ankles, z up from the floor [m]). TALOS's arms are aimed at the same point
-(:func:`talos_sts.kinematics.aim_arms`), so the hands are held and the pull is aligned with the
+(:func:`.kinematics.aim_arms`), so the hands are held and the pull is aligned with the
 arms, as the paper says. The direction at each step is the planned one: from where TALOS's hand
 should be to the helper's shoulders, as an elevation angle ``theta`` clipped to
 [0, ``MAX_ELEVATION_DEG``] degrees, so the pull is forward-or-level by construction:
@@ -38,7 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from talos_sts.errors import ConfigError
-from talos_sts.kinematics import aim_arms, arm_points, feet_fixed_qpos
+from talos_sts.robot.kinematics import aim_arms, arm_points, feet_fixed_qpos
 
 PULL_DIRECTIONS = ("helper", "forearm")
 MAX_ELEVATION_DEG = 85.0  # a pull straight up would be a hoist, not a person in front

@@ -1,13 +1,13 @@
 """What a retargeted motion asks of TALOS, sample by sample, with the feet flat at their place.
 
-Three checks, reported in ``feasibility.json`` (:func:`talos_sts.retarget.write_retarget`):
+Three checks, reported in ``feasibility.json`` (:func:`talos_sts.pipeline.retarget.write_retarget`):
 
 * **CoM margin**: the signed distance [m] of the centre of mass's floor projection to the
   support polygon (the convex hull of both sole boxes), >= 0 inside. What matters is the part
   from seat-off on, when the feet alone carry TALOS; seated, the seat carries it.
 * **Quasi-static joint torques**: ``mujoco.mj_inverse`` at zero velocity and acceleration (the
   torques that hold each pose against gravity, contacts off), placed feet-fixed
-  (:func:`talos_sts.kinematics.feet_fixed_qpos`). Seated (before seat-off) the pelvis rests on
+  (:func:`talos_sts.robot.kinematics.feet_fixed_qpos`). Seated (before seat-off) the pelvis rests on
   the seat, which takes the base's wrench, and the feet carry no load: the joint torques are
   mj_inverse's. From seat-off the feet take the base's wrench: the least-norm pair of sole
   wrenches that balances it, mapped back through the soles' Jacobians. Where the CoM is
@@ -15,7 +15,7 @@ Three checks, reported in ``feasibility.json`` (:func:`talos_sts.retarget.write_
   topple); the margin says where. No pull: the helper's force only lowers these.
 * **Departure from the human**: RMS over the motion (after the blend from TALOS's seated pose)
   of TALOS's sagittal angles (recovered from its joints by inverting
-  :func:`talos_sts.sagittal.talos_targets_from_sagittal`) minus the human's, degrees.
+  :func:`talos_sts.robot.sagittal.talos_targets_from_sagittal`) minus the human's, degrees.
 """
 
 from __future__ import annotations
@@ -28,12 +28,12 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from talos_sts.ik import signed_distance, support_polygon
-from talos_sts.kinematics import SIDES, feet_fixed_qpos
 from talos_sts.motion.types import JointAngles
-from talos_sts.sagittal import SAGITTAL_ANGLES
-from talos_sts.scene import TalosScene
-from talos_sts.trajectory import JointTrajectory
+from talos_sts.pipeline.ik import signed_distance, support_polygon
+from talos_sts.problem.trajectory import JointTrajectory
+from talos_sts.robot.kinematics import SIDES, feet_fixed_qpos
+from talos_sts.robot.sagittal import SAGITTAL_ANGLES
+from talos_sts.robot.scene import TalosScene
 
 
 def _qpos_rows(scene: TalosScene, traj: JointTrajectory) -> NDArray[np.float64]:
@@ -135,7 +135,8 @@ def quasi_static_torques(
 
 def talos_sagittal_angles(traj: JointTrajectory) -> dict[str, NDArray[np.float64]]:
     """TALOS's six sagittal angles [rad] (T,) along ``traj``, in the human's conventions, from
-    its left-side joints (the inverse of :func:`talos_sts.sagittal.talos_targets_from_sagittal`
+    its left-side joints (the inverse of
+    :func:`talos_sts.robot.sagittal.talos_targets_from_sagittal`
     without the standing ankle offset: the trunk is the pelvis's pitch plus torso pitch)."""
 
     def j(name: str) -> NDArray[np.float64]:

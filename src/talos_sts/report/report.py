@@ -31,7 +31,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from talos_sts.runs import atomic_write_text
+from talos_sts.pipeline.runs import atomic_write_text
 
 DASH = "\u2014"
 

@@ -25,11 +25,11 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from talos_sts.costs import total_cost
 from talos_sts.errors import ConfigError
-from talos_sts.sim import RolloutResult, Simulator
-from talos_sts.standup import StandUpProblem, shifted
-from talos_sts.verdict import judge
+from talos_sts.problem.costs import total_cost
+from talos_sts.problem.standup import StandUpProblem, shifted
+from talos_sts.robot.sim import RolloutResult, Simulator
+from talos_sts.robot.verdict import judge
 
 KINDS = ("pull_scale", "pull_shift_s", "friction_scale", "robot_mass_scale")
 

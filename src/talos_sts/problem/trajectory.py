@@ -20,10 +20,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from talos_sts.errors import TrajectoryError
-from talos_sts.helper import smoothstep5
 from talos_sts.motion.types import read_text
-from talos_sts.sagittal import talos_targets_from_sagittal
-from talos_sts.scene import TalosScene
+from talos_sts.robot.helper import smoothstep5
+from talos_sts.robot.sagittal import talos_targets_from_sagittal
+from talos_sts.robot.scene import TalosScene
 
 DRIVEN_JOINTS: tuple[str, ...] = tuple(
     [f"leg_{s}_{i}_joint" for s in ("left", "right") for i in (3, 4, 5)]
@@ -236,7 +236,7 @@ def held_by_helper(scene: TalosScene, traj: JointTrajectory) -> JointTrajectory:
     human's arm swing, decides where they go. Other scenes get ``traj`` unchanged."""
     if not scene.has_helper:
         return traj
-    from talos_sts.helper import aim_along
+    from talos_sts.robot.helper import aim_along
 
     missing = [n for n in ARM_JOINTS if n not in traj.joint_names]
     if missing:
@@ -252,7 +252,7 @@ def held_by_helper(scene: TalosScene, traj: JointTrajectory) -> JointTrajectory:
     return JointTrajectory(traj.time, traj.joint_names, values, source=traj.source)
 
 
-_smoothstep5 = smoothstep5  # the old private name (talos_sts.helper.smoothstep5 is the one)
+_smoothstep5 = smoothstep5  # the old private name (talos_sts.robot.helper.smoothstep5 is the one)
 
 
 def builtin_standup(

@@ -2,7 +2,7 @@
 
 A cell is one combination of the ``--grid SECTION.FIELD=V1,V2,...`` values (their product)
 and one seed. Each cell is one Ray core task holding ``cpus_per_task`` CPUs; it runs
-:func:`talos_sts.runs.run_optimization`, the very pipeline of ``talos-sts optimize``, with as
+:func:`.runs.run_optimization`, the very pipeline of ``talos-sts optimize``, with as
 many rollout threads as CPUs it holds, and writes the cell's run folder ``runs/<key>/`` (the
 files ``optimize`` writes, plus ``cell.json``). ``key`` is a hash of the cell's full settings
 (scene, problem and solver options with defaults filled in, solver, seed, budget, motion), so
@@ -44,8 +44,8 @@ from typing import IO, Any
 
 from talos_sts.config import load_sections, parse_value
 from talos_sts.errors import ConfigError
-from talos_sts.scene import SceneConfig
-from talos_sts.standup import StandUpConfig
+from talos_sts.problem.standup import StandUpConfig
+from talos_sts.robot.scene import SceneConfig
 
 log = logging.getLogger(__name__)
 
@@ -213,8 +213,8 @@ def cell_key(
 def plan_sweep(args: argparse.Namespace) -> SweepPlan:
     """Every cell of the sweep, each one's settings parsed and checked exactly as
     ``talos-sts optimize`` checks them (``--config``, ``--set``, then the grid's values)."""
-    from talos_sts.cli import SECTIONS, optimize_configs
     from talos_sts.optimize import get_solver
+    from talos_sts.pipeline.settings import SECTIONS, optimize_configs
 
     grid = parse_grid(args.grid, SECTIONS)
     seeds = parse_seeds(args.seeds)
@@ -383,8 +383,8 @@ def run_cell(cell: Cell, out_dir: str, token: str) -> dict[str, Any]:
     """The Ray task: one optimisation into the cell's run folder. Where the driver's folder is
     not visible (another node without shared storage), it runs in a temporary folder and
     returns the files for the driver to write."""
-    from talos_sts.cli import CHECKPOINT_FILE
-    from talos_sts.runs import run_optimization
+    from talos_sts.pipeline.runs import run_optimization
+    from talos_sts.pipeline.settings import CHECKPOINT_FILE
 
     t0, cpu0 = time.monotonic(), time.process_time()
     target = Path(out_dir) / cell.run_dir
@@ -713,7 +713,7 @@ def run_sweep(
     """Run (or reuse) every cell of ``plan`` on Ray and write the sweep's files into ``out``."""
     import ray
 
-    from talos_sts.runs import versions
+    from talos_sts.pipeline.runs import versions
 
     address = resolve_address(address)
     outcome = SweepOutcome([blank_row(c, "pending") for c in plan.cells])

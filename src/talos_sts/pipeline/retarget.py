@@ -1,21 +1,21 @@
 """Human sit-to-stand angles -> TALOS joint targets, with a kinematic feasibility report.
 
 Pipeline: read a recording (``talos_sts.motion``), extract and process the six sagittal angles,
-map them with :func:`talos_sts.sagittal.talos_targets_from_sagittal` (offsets so that a human
+map them with :func:`talos_sts.robot.sagittal.talos_targets_from_sagittal` (offsets so that a human
 standing upright maps to TALOS standing balanced), clip to the URDF's ranges and report every
 clipped sample. Then, by ``RetargetConfig.method``:
 
 * ``"ik"`` (default): the mapped angles are the posture goal of a whole-body IK
-  (:mod:`talos_sts.ik`) that keeps the feet fixed, the pelvis on the seat until seat-off and the
+  (:mod:`.ik`) that keeps the feet fixed, the pelvis on the seat until seat-off and the
   centre of mass over the feet from seat-off on (``com_margin_m`` inside the soles); the arms
   are aimed at the helper inside the IK. Measured: 3-4 s per recording, CoM margin >= 30 mm
   from seat-off on the bundled demo and the real OpenCap recording.
 * ``"angles"``: the mapped angles as they are, arms then aimed at the helper
-  (:func:`talos_sts.trajectory.held_by_helper`); the human's style exactly, TALOS's balance not
-  checked (CoM margin from seat-off 16 mm on the demo, 25 mm on the real recording).
+  (:func:`~talos_sts.problem.trajectory.held_by_helper`); the human's style exactly, TALOS's
+  balance not checked (CoM margin from seat-off 16 mm on the demo, 25 mm on the real recording).
 
 ``feasibility.json`` adds the CoM margin, quasi-static torques and departure from the human
-(:mod:`talos_sts.feasibility`) to the kinematic checks. Defaults, documented:
+(:mod:`talos_sts.pipeline.feasibility`) to the kinematic checks. Defaults, documented:
 
 * ``time_scale = 1.5``: TALOS (90 kg, torso pitch limited to 78 N m) cannot follow a brisk 1.7 s
   human rise; 1.5 times slower it can, with help.
@@ -40,21 +40,21 @@ from numpy.typing import NDArray
 
 from talos_sts.config import check_fields
 from talos_sts.errors import ConfigError
-from talos_sts.helper import smoothstep5
-from talos_sts.ik import seat_off_index
 from talos_sts.io import dumps_json
-from talos_sts.kinematics import SOLE_HALF_LENGTH, com_ahead_of_soles
 from talos_sts.motion import read_motion
 from talos_sts.motion.processing import ProcessedDemo, ProcessingConfig, process
 from talos_sts.motion.synthetic import demo_path
 from talos_sts.motion.types import JointAngles
-from talos_sts.sagittal import (
+from talos_sts.pipeline.ik import seat_off_index
+from talos_sts.problem.trajectory import JointTrajectory, held_by_helper
+from talos_sts.robot.helper import smoothstep5
+from talos_sts.robot.kinematics import SOLE_HALF_LENGTH, com_ahead_of_soles
+from talos_sts.robot.sagittal import (
     SAGITTAL_ANGLES,
     sagittal_from_talos_targets,
     talos_targets_from_sagittal,
 )
-from talos_sts.scene import TalosScene
-from talos_sts.trajectory import JointTrajectory, held_by_helper
+from talos_sts.robot.scene import TalosScene
 
 RETARGET_METHODS = ("ik", "angles")
 
@@ -65,7 +65,7 @@ class RetargetConfig:
     max_shoulder_deg: float = 25.0
     blend_s: float = 0.5
     dt: float = 0.01  # [s] of the target samples
-    # "ik": whole-body IK (talos_sts.ik) that keeps the CoM over the feet from seat-off on,
+    # "ik": whole-body IK (talos_sts.pipeline.ik) that keeps the CoM over the feet from seat-off on,
     # toward the human's angles; "angles": the human's angles mapped straight onto the joints.
     method: str = "ik"
     # [m] the IK keeps the CoM this far inside the soles' front and back edges from seat-off.
@@ -106,7 +106,7 @@ def retarget_angles(
     angles: JointAngles, scene: TalosScene, config: RetargetConfig | None = None, source: str = ""
 ) -> Retargeted:
     """The human's angles -> TALOS joint targets by ``config.method`` (see the module doc and
-    :mod:`talos_sts.ik`), with the feasibility report.
+    :mod:`talos_sts.pipeline.ik`), with the feasibility report.
 
     Raises:
         RetargetError: method "ik" and TALOS cannot follow the recording with its CoM over
@@ -141,7 +141,7 @@ def retarget_angles(
     ik_report: dict[str, Any] | None = None
     qpos = None
     if cfg.method == "ik":
-        from talos_sts.ik import solve_motion
+        from talos_sts.pipeline.ik import solve_motion
 
         ik = solve_motion(scene, t, values, names, seat_off_s, cfg.com_margin_m)
         traj = JointTrajectory(t, names, np.clip(ik.values[:, cols], lo, hi), source=label)
@@ -179,8 +179,8 @@ def balance_report(
     cfg: RetargetConfig,
 ) -> dict[str, Any]:
     """The CoM margin, quasi-static torques and departure from the human of ``traj`` (see
-    :mod:`talos_sts.feasibility`)."""
-    from talos_sts import feasibility as fz
+    :mod:`talos_sts.pipeline.feasibility`)."""
+    from talos_sts.pipeline import feasibility as fz
 
     qpos = fz._qpos_rows(scene, traj)
     return {
@@ -274,7 +274,7 @@ def write_retarget(res: Retargeted, scene: TalosScene, out: Path) -> list[Path]:
 
 
 def _write_retarget_files(res: Retargeted, out: Path, ankle_offset: float) -> list[Path]:
-    from talos_sts.plots import plot_angles
+    from talos_sts.report.plots import plot_angles
 
     files = [out / "human_angles.csv", out / "talos_targets.csv", out / "retarget.npz"]
     res.human.to_csv(files[0])

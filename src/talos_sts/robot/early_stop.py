@@ -1,7 +1,7 @@
 """Simulate less: stop the rollouts of candidate pulls that have clearly failed.
 
 With ``problem.early_stop = true`` the stand-up problem's batch is rolled forward in chunks
-(:meth:`talos_sts.sim.Simulator.rollout`, the balance controller's chunk loop) and at the end of
+(:meth:`.sim.Simulator.rollout`, the balance controller's chunk loop) and at the end of
 every chunk a rollout in which TALOS is down is dropped from the batch for the remaining
 chunks. Down: the head more than ``head_drop_m`` (0.3 m) below its seated height, or the base
 tilted more than ``max_tilt_deg`` (60 degrees) from vertical. The retargeted demonstration's own
@@ -30,10 +30,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from talos_sts.kinematics import tilt_deg
+from talos_sts.robot.kinematics import tilt_deg
 
 if TYPE_CHECKING:
-    from talos_sts.scene import TalosScene
+    from talos_sts.robot.scene import TalosScene
 
 #: J added per unit fraction of the rollout skipped by an early stop (the order of the J of a
 #: candidate that falls in the default scenario, 1e4).

@@ -18,9 +18,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 SIDES = ("left", "right")
-SOLE_HALF_LENGTH = 0.1105  # [m] half the length of the sole boxes (talos_sts.scene's primitives)
+SOLE_HALF_LENGTH = 0.1105  # [m] half the length of the sole boxes (robot.scene's primitives)
 
-# Sagittal shoulder flexion: with the TALOS mapping of talos_sts.sagittal the left arm's
+# Sagittal shoulder flexion: with the TALOS mapping of talos_sts.robot.sagittal the left arm's
 # abduction joint arm_left_2 is +flexion and the right one's arm_right_2 is -flexion.
 SHOULDER_FLEXION_SIGN = {"arm_left_2_joint": 1.0, "arm_right_2_joint": -1.0}
 

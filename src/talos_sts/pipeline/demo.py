@@ -6,7 +6,7 @@ algorithm at m = 6, SLSQP at m = 20 and CMA-ES at m = 6, then write the figures,
 tables and the HTML report. Files in ``out_dir`` (names are an interface):
 
 ==========================  =================================================================
-``index.html``              the report (:mod:`talos_sts.report`), links to the files below
+``index.html``              the report (:mod:`talos_sts.report.report`), links to the files below
 ``summary.json``            every number of the report, the baseline verdict, date, machine,
                             versions, the quick flag and the file list
 ``table.csv``               one row per run (J, its terms, peak pull, impulse, nfev, time, ...)
@@ -19,7 +19,7 @@ tables and the HTML report. Files in ``out_dir`` (names are an interface):
 ``fig5_standing.png``       render: the last state of the best assisted stand-up
 ``filmstrip.png``           render: the best assisted stand-up, evenly spaced frames
 ``standup_assisted.mp4``    the best assisted stand-up; ``standup_unassisted.mp4``: no pull
-``runs/<run>/``             each run's files (:func:`talos_sts.runs.write_run`)
+``runs/<run>/``             each run's files (:func:`talos_sts.pipeline.runs.write_run`)
 ==========================  =================================================================
 
 Where off-screen rendering is not possible the PNG renders and MP4s are left out and the report
@@ -62,10 +62,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from talos_sts import io as outputs
-from talos_sts.costs import total_cost
 from talos_sts.errors import ConfigError, RenderError, TrajectoryError
 from talos_sts.optimize import SOLVERS, Progress
-from talos_sts.runs import (
+from talos_sts.pipeline.runs import (
     RUN_FILES,
     RunOutcome,
     atomic_write_text,
@@ -75,13 +74,14 @@ from talos_sts.runs import (
     versions,
     write_run,
 )
-from talos_sts.sagittal import SAGITTAL_ANGLES, sagittal_from_talos_targets
-from talos_sts.scene import SceneConfig, TalosScene, build_scene
-from talos_sts.sim import Simulator
-from talos_sts.standup import StandUpConfig, StandUpProblem
-from talos_sts.torques import saturated_dicts, summary_line
-from talos_sts.trajectory import JointTrajectory, builtin_standup
-from talos_sts.verdict import StandVerdict, judge
+from talos_sts.problem.costs import total_cost
+from talos_sts.problem.standup import StandUpConfig, StandUpProblem
+from talos_sts.problem.trajectory import JointTrajectory, builtin_standup
+from talos_sts.robot.sagittal import SAGITTAL_ANGLES, sagittal_from_talos_targets
+from talos_sts.robot.scene import SceneConfig, TalosScene, build_scene
+from talos_sts.robot.sim import Simulator
+from talos_sts.robot.torques import saturated_dicts, summary_line
+from talos_sts.robot.verdict import StandVerdict, judge
 
 if TYPE_CHECKING:
     from talos_sts.motion.types import JointAngles
@@ -258,12 +258,12 @@ class DemoBudget:
 def load_demo_trajectory(scene: TalosScene) -> tuple[JointTrajectory, JointAngles | None, str]:
     """The bundled demonstration retargeted onto TALOS: (targets, human angles, note).
 
-    Uses :func:`talos_sts.retarget.demo_trajectory`; when that module cannot be imported, falls
-    back to :func:`talos_sts.trajectory.builtin_standup` (human angles ``None``) and says so in
-    the note. Only an ``ImportError`` falls back; any other error propagates.
+    Uses :func:`.retarget.demo_trajectory`; when that module cannot be imported, falls
+    back to :func:`~talos_sts.problem.trajectory.builtin_standup` (human angles ``None``) and
+    says so in the note. Only an ``ImportError`` falls back; any other error propagates.
     """
     try:
-        from talos_sts.retarget import demo_trajectory
+        from talos_sts.pipeline.retarget import demo_trajectory
     except ImportError as exc:
         log.warning("retargeting unavailable (%s); using the builtin stand-up", exc)
         note = (
@@ -288,7 +288,7 @@ def talos_sagittal_angles(scene: TalosScene, joints: NDArray[np.float64]) -> dic
 
     ``joints`` (T, n_joints) [rad] in the scene's joint order (targets, or positions taken
     from ``qpos[:, scene.joint_qpos_adr]``). The inverse of
-    :func:`talos_sts.sagittal.talos_targets_from_sagittal`, with the feet flat.
+    :func:`talos_sts.robot.sagittal.talos_targets_from_sagittal`, with the feet flat.
     """
 
     named = {n: joints[:, i] for i, n in enumerate(scene.joint_names)}
@@ -506,7 +506,7 @@ def run_demo(
         budget: overrides the budget chosen by ``quick`` (e.g. :meth:`DemoBudget.tiny`).
         seed: random seed of every run (GA, CMA-ES).
         render: ``False`` skips the renders and videos (the report says so); ``None`` renders
-            when :func:`talos_sts.render.rendering_available` says it can.
+            when :func:`talos_sts.report.render.rendering_available` says it can.
         scene_config: the scene (default ``SceneConfig()``).
         problem_config: the problem of every run, its ``m`` replaced by each run's (default
             ``StandUpConfig()``).
@@ -551,7 +551,7 @@ def _build(
     """Build every file in ``out``. When the runs stop early (Ctrl-C, an error) after one
     finished, the rest is built from the finished runs, the reason is put in ``pending`` (to be
     raised once the files are written) and ``summary["incomplete"]`` says what is missing."""
-    from talos_sts.plots import (
+    from talos_sts.report.plots import (
         plot_angles,
         plot_convergence,
         plot_force_profiles,
@@ -732,7 +732,7 @@ def _build(
     text = outputs.dumps_json(summary)
     atomic_write_text(out / FILES["summary"], text)
     summary = json.loads(text)  # exactly what summary.json holds (tuples as lists, ...)
-    from talos_sts.report import write_report
+    from talos_sts.report.report import write_report
 
     write_report(out, summary)
     return summary
@@ -753,7 +753,7 @@ def _renders(
     if render is False:
         msg = "rendering was switched off by the caller (render=False)."
         return {"available": False, "message": msg, "errors": []}
-    from talos_sts import render as rd
+    from talos_sts.report import render as rd
 
     ok, msg = rd.rendering_available()
     info: dict[str, Any] = {

@@ -1,7 +1,7 @@
 """Whole-body inverse kinematics retargeting: a motion TALOS can balance, in the human's style.
 
 Mapping the human's six sagittal angles straight onto TALOS's joints (``method="angles"`` of
-:class:`talos_sts.retarget.RetargetConfig`) keeps the human's style but not TALOS's balance:
+:class:`.retarget.RetargetConfig`) keeps the human's style but not TALOS's balance:
 TALOS's mass is distributed differently, its centre of mass (CoM) stays behind the feet until
 about 60 % of the motion and overshoots forward later. ``method="ik"`` solves, sample by
 sample, a differential IK on a copy of the scene's MuJoCo model with mink (solver daqp):
@@ -18,9 +18,9 @@ sample, a differential IK on a copy of the scene's MuJoCo model with mink (solve
 * **limits**: every joint range (mink's ConfigurationLimit).
 
 The arms: with the helper's pull (``scene.has_helper``) they are held, aimed at the helper's
-shoulders (:func:`talos_sts.helper.aim_along`) after every sample's solve, and the IK moves only
-the rest of the body (so the CoM it balances includes the arms as held). Without the helper
-the arms follow the human's angles through the posture task.
+shoulders (:func:`~talos_sts.robot.helper.aim_along`) after every sample's solve, and the IK
+moves only the rest of the body (so the CoM it balances includes the arms as held). Without the
+helper the arms follow the human's angles through the posture task.
 
 Seat-off is where the human's hip flexion peaks (its common definition in angle data; the
 bundled demonstration puts it there by construction), unless ``seat_off_fraction`` is given.
@@ -43,8 +43,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from talos_sts.errors import RetargetError
-from talos_sts.kinematics import SHOULDER_FLEXION_SIGN, SIDES, arm_points
-from talos_sts.scene import TalosScene
+from talos_sts.robot.kinematics import SHOULDER_FLEXION_SIGN, SIDES, arm_points
+from talos_sts.robot.scene import TalosScene
 
 # Joints the sagittal motion drives (the posture task pulls them to the human's style); every
 # other joint is held at its seated value.
@@ -212,7 +212,7 @@ def solve_motion(
     dadr = {n: int(model.jnt_dofadr[model.joint(n).id]) for n in names}
 
     # The angle mapping's own CoM path (feet fixed), the style the goal starts from.
-    from talos_sts.kinematics import feet_fixed_qpos
+    from talos_sts.robot.kinematics import feet_fixed_qpos
 
     seated_targets = scene.targets_of(scene.seated_qpos)
     com_style = np.empty(time.size)
@@ -343,7 +343,7 @@ def _aim_arms(
     steps: int = 1,
 ) -> None:
     """Aim both arms of the IK configuration at the helper's shoulders (as
-    :func:`talos_sts.kinematics.aim_arms`, on the IK's own data, whose feet are fixed at the
+    :func:`talos_sts.robot.kinematics.aim_arms`, on the IK's own data, whose feet are fixed at the
     scene's feet-fixed frame): elbows at ``elbow`` flexion, shoulder flexion turned so the arm
     points at the helper's shoulders at this sample's rise (head height). Also sets the
     posture target's arm joints, so that the IK holds them there."""

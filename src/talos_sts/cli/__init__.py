@@ -1,0 +1,91 @@
+"""``talos-sts``: the command line. Every subcommand writes into an output folder.
+
+    talos-sts model-info [--json] [--export-mjcf DIR]
+    talos-sts simulate [--trajectory FILE|builtin] [--force-csv FILE] --out DIR
+    talos-sts retarget FILE|demo [--format ...] [--markers MAP.toml] [--cycle N] --out DIR
+    talos-sts optimize [--motion FILE|demo|builtin] --solver slsqp|ga|cmaes --rbf M
+                       [--initial-force FORCE.csv] --out DIR
+    talos-sts sweep --grid SECTION.FIELD=V1,V2 [--seeds 0,1] [--address HOST:PORT] --out DIR
+    talos-sts demo [--out DIR] [--quick] [--seed N] [--no-render]
+
+``--config FILE`` (TOML/JSON, sections ``scene``, ``problem`` and, for ``optimize``, ``solver``)
+and ``--set SECTION.FIELD=VALUE`` override any configuration field, e.g.
+``--set scene.seat_height=0.32`` or ``--set solver.pop_size=100``.
+
+Exit codes: 0 success; 1 an unexpected error (one line on stderr, the full traceback in a crash
+report in the system's temporary folder); 2 a usage, input or output-folder error (the message
+says what to fix); 130 interrupted (Ctrl-C; what was computed is written first, marked
+incomplete). The output folder is checked before any work, and results are written as one set
+(:mod:`talos_sts.io`). Heavy modules (MuJoCo, numpy) are imported inside the commands, so a
+Ctrl-C while they load is an ordinary interruption, not a traceback.
+
+The parser is :mod:`.parser`; the commands, one module per group (:mod:`.robot`: model-info and
+simulate; :mod:`.runs`: retarget, optimize, sweep and demo), each check the output folder, read
+the settings (:mod:`talos_sts.pipeline.settings`), call one pipeline function and print its
+summary. The command line may import everything; nothing imports it.
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+from collections.abc import Sequence
+
+from talos_sts.cli.parser import EPILOG, build_parser
+from talos_sts.cli.robot import cmd_model_info, cmd_simulate
+from talos_sts.cli.runs import cmd_demo, cmd_optimize, cmd_retarget, cmd_sweep
+from talos_sts.errors import TalosStsError
+
+__all__ = ["COMMANDS", "EPILOG", "build_parser", "main"]
+
+COMMANDS = {
+    "model-info": cmd_model_info,
+    "simulate": cmd_simulate,
+    "retarget": cmd_retarget,
+    "optimize": cmd_optimize,
+    "sweep": cmd_sweep,
+    "demo": cmd_demo,
+}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run one command; returns the exit code (0, 1, 2 or 130: see ``--help``)."""
+    words = list(sys.argv[1:] if argv is None else argv)
+    command = words[0] if words and not words[0].startswith("-") else "?"
+    try:
+        parser = build_parser()
+        args = parser.parse_args(words)
+        command = args.command
+        logging.basicConfig(
+            level=logging.INFO if args.verbose else logging.WARNING,
+            format="%(levelname)s %(name)s: %(message)s",
+        )
+        from talos_sts.io import route_mujoco_warnings
+
+        route_mujoco_warnings()  # not MUJOCO_LOG.TXT in the current folder
+        return COMMANDS[args.command](args)
+    except TalosStsError as exc:
+        print(f"talos-sts {command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"talos-sts {command}: interrupted", file=sys.stderr)
+        return 130
+    except OSError as exc:  # a file that cannot be read or written: the user can fix it
+        where = f" {exc.filename}" if exc.filename else ""
+        print(f"talos-sts {command}: error:{where}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except Exception as exc:
+        from talos_sts.io import write_crash_report
+
+        report = write_crash_report(exc, words)
+        where = f"full report: {report}" if report else "no report could be written"
+        print(
+            f"talos-sts {command}: unexpected error: {type(exc).__name__}: {exc} ({where}; "
+            "please include it when reporting the problem)",
+            file=sys.stderr,
+        )
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,184 @@
+"""The ``talos-sts`` argument parser: every subcommand, its options and its help."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from talos_sts import __version__
+
+EPILOG = """examples:
+  talos-sts model-info --json
+  talos-sts simulate --trajectory builtin --out results/sim0
+  talos-sts retarget demo --out results/retarget
+  talos-sts optimize --motion demo --solver slsqp --rbf 6 --out results/slsqp6
+  talos-sts optimize --solver ga --rbf 6 --seed 1 --max-evals 3000 --out results/ga6 --resume
+  talos-sts demo --quick
+
+exit codes:
+  0    success
+  1    unexpected error: one line on stderr and the path of the full crash report
+       (a talos-sts-crash-*.txt file in the system's temporary folder)
+  2    usage, input or output-folder error; the message says what to fix
+  130  interrupted (Ctrl-C); results computed before it are written, marked incomplete
+
+--out folders are checked before any work (not a file, writable), never emptied: only the
+command's own files are replaced, as one set (the earlier set or the new one, never a mix).
+"""
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--config",
+        type=Path,
+        help="TOML/JSON file with [scene], [problem] (and for optimize [solver]) tables",
+    )
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="SECTION.FIELD=VALUE",
+        help="override one config field, e.g. scene.seat_height=0.32, problem.k.head=2 or "
+        "solver.pop_size=100 (solver options: SLSQPOptions, GAOptions, CMAESOptions)",
+    )
+    p.add_argument("-v", "--verbose", action="store_true", help="log details to stderr")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="talos-sts",
+        description="Find the pull on TALOS's hands that helps it stand up from a chair "
+        "(MuJoCo, the real TALOS URDF, a human sit-to-stand demonstration).",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"talos-sts {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("model-info", help="the model's mass, joints, limits, head heights")
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.add_argument("--export-mjcf", type=Path, metavar="DIR", help="write the scene as MJCF")
+    _common(p)
+
+    p = sub.add_parser("simulate", help="one rollout: sensors (CSV + NPZ) and the verdict (JSON)")
+    p.add_argument(
+        "--trajectory",
+        default="builtin",
+        help="joint-target CSV (time, then TALOS joint names [rad]), 'builtin' or 'demo'",
+    )
+    p.add_argument("--force-csv", type=Path, help="pull CSV: time, force_left, force_right [N]")
+    p.add_argument(
+        "--settle", type=float, default=1.0, help="seconds simulated after the motion, 0 to 10"
+    )
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    _common(p)
+
+    p = sub.add_parser("retarget", help="a human sit-to-stand recording -> TALOS joint targets")
+    p.add_argument("file", help="motion file (Motive CSV, C3D, TRC, BVH, angles CSV) or 'demo'")
+    p.add_argument(
+        "--format",
+        default="auto",
+        choices=("auto", "motive-csv", "c3d", "trc", "bvh", "angles-csv"),
+    )
+    p.add_argument("--markers", type=Path, help="TOML marker-name map (see README)")
+    p.add_argument("--cycle", type=int, default=0, help="which sit-to-stand cycle (0 = first)")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    _common(p)
+
+    p = sub.add_parser(
+        "optimize",
+        help="optimise the pull's RBF weights (SLSQP, GA or CMA-ES)",
+        description="Optimise the RBF weights of the pull on TALOS's hands to minimise the "
+        "paper's J, then judge the best pull: the stand-up verdict, each joint's torque against "
+        "its URDF limit, and ten perturbed replays (strength, timing, friction, mass). Writes "
+        "result.json, force_profile.csv, trajectory.csv, sensors.npz and convergence.png.",
+        epilog="""examples:
+  talos-sts optimize --solver slsqp --rbf 6 --out results/slsqp6
+  talos-sts optimize --solver ga --max-evals 3000 --set solver.pop_size=100 --out results/ga
+  talos-sts optimize --solver ga --set "problem.pull_scales=[0.9, 1.0, 1.1]" --out results/robust
+  talos-sts optimize --solver cmaes --set problem.k.torque=10 --out results/torque_aware
+  talos-sts optimize --solver slsqp --initial-force helper.csv --out results/from_helper""",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        "--motion",
+        default="demo",
+        help="'demo' (bundled demonstration), 'builtin', a motion file or a talos_targets.csv",
+    )
+    p.add_argument("--solver", required=True, help="slsqp, ga or cmaes")
+    p.add_argument(
+        "--rbf",
+        type=int,
+        default=None,
+        metavar="M",
+        help="number of RBF kernels, 1 to 100 (default 6; or problem.m, not both)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="random seed (GA, CMA-ES)")
+    p.add_argument("--max-evals", type=int, default=None, help="evaluation budget")
+    p.add_argument(
+        "--initial-force",
+        type=Path,
+        metavar="FORCE.csv",
+        help="start from the least-squares RBF fit of this pull (time, force_left, force_right "
+        "[N], time 0 at the motion's start), e.g. a measured helper's",
+    )
+    p.add_argument("--peak-force", type=float, default=None, help="limit per hand [N]")
+    p.add_argument("--require-stand", action="store_true", help="stand-up margin as a constraint")
+    p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.npz")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    _common(p)
+
+    p = sub.add_parser(
+        "sweep",
+        help="one optimisation per cell of a grid of settings, as Ray tasks (local or a cluster)",
+        description="Run one optimisation (exactly as 'optimize') per cell of the product of "
+        "the --grid values and the seeds, each cell a Ray task, locally on every core or on a "
+        "Ray cluster (--address). Finished cells are reused when the same command runs again. "
+        "Writes OUT/sweep.csv, sweep.json, sweep.png, index.html and OUT/runs/<key>/.",
+        epilog="""examples:
+  talos-sts sweep --grid scene.seat_height=0.32,0.36,0.40 --solver cmaes --out results/seats
+  talos-sts sweep --grid scene.seat_height=0.32,0.40 --grid problem.k.head=1,2 --seeds 0,1 \\
+      --solver ga --max-evals 2000 --out results/seat_head
+  talos-sts sweep --address HEAD:6379 --grid solver.pop_size=20,50,100 --solver ga \\
+      --out results/pop""",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        "--grid",
+        action="append",
+        default=[],
+        metavar="SECTION.FIELD=V1,V2,...",
+        help="values of one config field (the fields of --set), repeatable; cells = product",
+    )
+    p.add_argument("--motion", default="demo", help="as for optimize: demo, builtin or a file")
+    p.add_argument("--solver", required=True, help="slsqp, ga or cmaes")
+    p.add_argument("--rbf", type=int, default=6, metavar="M", help="number of RBF kernels")
+    p.add_argument("--max-evals", type=int, default=None, help="evaluation budget per cell")
+    p.add_argument("--seeds", default="0", help="comma-separated seeds, e.g. 0,1,2 (default 0)")
+    p.add_argument("--peak-force", type=float, default=None, help="limit per hand [N]")
+    p.add_argument("--require-stand", action="store_true", help="stand-up margin as a constraint")
+    p.add_argument(
+        "--address",
+        default=None,
+        metavar="auto|HOST:PORT",
+        help="join a running Ray cluster (auto: the one 'ray start' runs here); "
+        "default: $RAY_ADDRESS if set, else a new local Ray on every core",
+    )
+    p.add_argument(
+        "--cpus-per-task",
+        type=int,
+        default=1,
+        metavar="N",
+        help="CPUs each cell holds (its rollout threads); default 1",
+    )
+    p.add_argument("--out", type=Path, required=True, help="sweep folder")
+    _common(p)
+
+    p = sub.add_parser("demo", help="the paper end to end: retarget, optimise x4, figures, report")
+    p.add_argument("--out", type=Path, default=Path("results/demo"), help="output folder")
+    p.add_argument("--quick", action="store_true", help="small budgets (under 2 minutes)")
+    p.add_argument("--seed", type=int, default=0, help="random seed of the GA and CMA-ES runs")
+    p.add_argument("--no-render", action="store_true", help="skip the renders and videos (faster)")
+    _common(p)
+    return parser

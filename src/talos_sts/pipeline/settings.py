@@ -1,0 +1,110 @@
+"""The settings of a command line: the config file and ``--set`` overrides merged into the
+scene, problem and solver configurations, every value checked before any scene is built; and
+the motion a command replays (``--motion`` / ``--trajectory``).
+
+Shared by :mod:`talos_sts.cli` and the pipelines that rebuild a command's settings
+(:mod:`.sweep` for each cell, :mod:`.runs`). Heavy modules (MuJoCo) are imported where used.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from talos_sts.config import from_dict, load_sections, merge, parse_overrides
+from talos_sts.errors import ConfigError
+
+if TYPE_CHECKING:  # imported where used: they load MuJoCo
+    from talos_sts.problem.standup import StandUpConfig
+    from talos_sts.problem.trajectory import JointTrajectory
+    from talos_sts.robot.scene import SceneConfig, TalosScene
+
+SECTIONS = ("scene", "problem", "solver")
+#: The GA/CMA-ES checkpoint in OUT (data only); LEGACY_CHECKPOINT_FILE, a pickle, is never read.
+CHECKPOINT_FILE = "checkpoint.npz"
+LEGACY_CHECKPOINT_FILE = "checkpoint.pkl"
+
+
+def command_configs(
+    args: argparse.Namespace, solver_section: bool = False
+) -> tuple[SceneConfig, dict[str, Any], dict[str, Any]]:
+    """The scene config, the problem's fields and the solver's options, from the config file
+    with the ``--set`` overrides merged in."""
+    from talos_sts.robot.scene import SceneConfig
+
+    data: dict[str, Any] = {}
+    if args.config:
+        data = load_sections(args.config)
+        unknown = set(data) - set(SECTIONS)
+        if unknown:
+            raise ConfigError(
+                f"unknown config section(s) {', '.join(sorted(unknown))}; "
+                f"choose {', '.join(SECTIONS)}"
+            )
+    data = merge(data, parse_overrides(args.overrides, SECTIONS))
+    if data.get("solver") and not solver_section:
+        raise ConfigError(
+            f"talos-sts {args.command} runs no single solver: the [solver] section applies to "
+            "'talos-sts optimize' only"
+        )
+    scene = from_dict(SceneConfig, data.get("scene", {}))
+    return scene, dict(data.get("problem", {})), dict(data.get("solver", {}))
+
+
+def load_motion_trajectory(spec: str, scene: TalosScene) -> JointTrajectory:
+    """'builtin', 'demo', a TALOS joint-target CSV, or a human motion file -> targets.
+
+    'demo' is :func:`.retarget.demo_trajectory`, the loader the demo and the benchmark
+    use too."""
+    from talos_sts.problem.trajectory import builtin_standup, read_trajectory_csv
+
+    if spec == "builtin":
+        return builtin_standup(scene)
+    if spec == "demo":
+        from talos_sts.pipeline.retarget import demo_trajectory
+
+        return demo_trajectory(scene)[0]
+    path = Path(spec)
+    if path.suffix.lower() == ".csv":
+        header = path.read_text().split("\n", 1)[0] if path.exists() else ""
+        if "leg_left_4_joint" in header:
+            return read_trajectory_csv(path)
+    from talos_sts.pipeline.retarget import retarget_file
+
+    return retarget_file(spec, scene).trajectory
+
+
+def optimize_configs(
+    args: argparse.Namespace,
+) -> tuple[SceneConfig, StandUpConfig, dict[str, Any]]:
+    """The scene, problem and solver settings of an ``optimize`` (or ``sweep``) command line,
+    every value checked before any scene is built."""
+    from talos_sts.optimize import SOLVERS, get_solver
+    from talos_sts.problem.standup import StandUpConfig
+
+    if args.solver not in SOLVERS:  # exact names here; get_solver also takes other cases
+        raise ConfigError(f"unknown solver {args.solver!r}; choose {', '.join(SOLVERS)}")
+    scene_cfg, problem_data, solver_options = command_configs(args, solver_section=True)
+    # A value given both as an option and as a problem field must agree (no silent precedence).
+    for option, field, value in (
+        ("--rbf", "m", args.rbf),
+        ("--peak-force", "peak_force_limit", getattr(args, "peak_force", None)),
+        ("--require-stand", "require_stand", True if getattr(args, "require_stand", 0) else None),
+    ):
+        if value is None:
+            continue
+        if field in problem_data and problem_data[field] != value:
+            raise ConfigError(
+                f"{option} {value} and problem.{field} = {problem_data[field]!r} (from --config "
+                f"or --set) disagree; give one of them"
+            )
+        problem_data[field] = value
+    problem_data.setdefault("m", 6)
+    cfg = from_dict(StandUpConfig, problem_data)
+    if getattr(args, "seed", 0) < 0:
+        raise ConfigError(f"--seed must be an integer >= 0; got {args.seed}")
+    if args.max_evals is not None and args.max_evals < 1:
+        raise ConfigError(f"--max-evals must be an integer >= 1; got {args.max_evals}")
+    get_solver(args.solver).Options.from_mapping(solver_options)
+    return scene_cfg, cfg, solver_options
