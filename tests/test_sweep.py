@@ -14,7 +14,8 @@ import talos_sts
 from talos_sts.cli import main
 from talos_sts.config import parse_value
 from talos_sts.errors import ConfigError
-from talos_sts.pipeline.sweep import check_address, parse_grid, split_values
+from talos_sts.pipeline.sweep_grid import parse_grid, split_values
+from talos_sts.pipeline.sweep_ray import check_address
 from tests.test_golden import check_golden, output_keys
 
 ray = pytest.importorskip("ray")
@@ -110,7 +111,8 @@ def test_an_interrupt_keeps_the_finished_cells_and_marks_the_others_not_run(
     local_ray: None, tmp_path: Path
 ) -> None:
     from talos_sts.cli import build_parser
-    from talos_sts.pipeline.sweep import plan_sweep, run_sweep
+    from talos_sts.pipeline.sweep import run_sweep
+    from talos_sts.pipeline.sweep_grid import plan_sweep
 
     out = tmp_path / "stop"
     argv = [*TINY, "--grid", "scene.seat_height=0.32,0.36", "--set", "solver.popsize=4"]
@@ -171,7 +173,7 @@ def test_grid_values_split_on_top_level_commas_only() -> None:
 
 
 def test_over_capacity_reads_the_run_or_compares_the_peak_with_the_limit() -> None:
-    from talos_sts.pipeline.sweep import over_capacity
+    from talos_sts.pipeline.sweep_outputs import over_capacity
 
     peak = {"peak_force_N": {"left": 120.0, "right": 90.0}}
     verdict = {"helper": {"over_capacity": False}, "problem": {"peak_force_limit": 1}}
@@ -186,7 +188,7 @@ def test_the_sweep_help_examples_plan_valid_cells(capsys: pytest.CaptureFixture[
     import shlex
 
     from talos_sts.cli import build_parser
-    from talos_sts.pipeline.sweep import plan_sweep
+    from talos_sts.pipeline.sweep_grid import plan_sweep
 
     with pytest.raises(SystemExit):
         main(["sweep", "--help"])

@@ -104,7 +104,8 @@ def cmd_optimize(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from talos_sts.pipeline.sweep import plan_sweep, run_sweep, summary_lines
+    from talos_sts.pipeline.sweep import run_sweep, summary_lines
+    from talos_sts.pipeline.sweep_grid import plan_sweep
 
     plan = plan_sweep(args)  # every cell's settings checked before Ray starts
     print(

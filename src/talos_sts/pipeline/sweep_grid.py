@@ -1,0 +1,225 @@
+"""The grid of a sweep: ``--grid`` and ``--seeds`` parsed, and one cell per combination of
+values and seed, each with its settings checked and a key that names its run folder."""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import dataclasses
+import hashlib
+import itertools
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from talos_sts.config import load_sections
+from talos_sts.errors import ConfigError
+from talos_sts.problem.standup import StandUpConfig
+from talos_sts.robot.scene import SceneConfig
+
+SEAT_FIELD = "scene.seat_height"
+
+
+# -- the plan: grid, cells, validation (no Ray needed) ---------------------------------------
+
+
+def split_values(raw: str) -> list[str]:
+    """``"0.3,0.4"`` -> ``["0.3", "0.4"]``; commas inside ``[...]``, ``{...}`` or quotes stay,
+    so ``"[0.9, 1.0],[1.0]"`` is two values."""
+    out: list[str] = []
+    buf: list[str] = []
+    depth, quote = 0, ""
+    for ch in raw:
+        if quote:
+            quote = "" if ch == quote else quote
+        elif ch in "\"'":
+            quote = ch
+        elif ch in "[{":
+            depth += 1
+        elif ch in "]}":
+            depth -= 1
+        elif ch == "," and depth == 0:
+            out.append("".join(buf).strip())
+            buf = []
+            continue
+        buf.append(ch)
+    out.append("".join(buf).strip())
+    return out
+
+
+def parse_grid(items: Sequence[str], sections: Sequence[str]) -> dict[str, list[str]]:
+    """``["scene.seat_height=0.32,0.40"]`` -> ``{"scene.seat_height": ["0.32", "0.40"]}``
+    (raw values; their fields and types are checked when the cells are built)."""
+    grid: dict[str, list[str]] = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        key = key.strip()
+        parts = key.split(".")
+        if not sep or len(parts) < 2 or parts[0] not in sections or not all(parts):
+            raise ConfigError(
+                f"bad --grid {item!r}; write SECTION.FIELD=V1,V2,... with SECTION one of "
+                f"{', '.join(sections)} (e.g. scene.seat_height=0.32,0.36,0.40)"
+            )
+        values = split_values(raw)
+        if not raw.strip() or any(v == "" for v in values):
+            raise ConfigError(
+                f"--grid {key} has an empty value list or an empty value ({raw!r}); "
+                "give one or more comma-separated values, e.g. scene.seat_height=0.32,0.40"
+            )
+        if key in grid:
+            raise ConfigError(f"--grid {key} is given twice; list all its values in one --grid")
+        if len(set(values)) != len(values):
+            raise ConfigError(f"--grid {key} repeats a value ({raw!r})")
+        grid[key] = values
+    return grid
+
+
+def parse_seeds(raw: str) -> list[int]:
+    """``"0,1,2"`` -> ``[0, 1, 2]``."""
+    try:
+        seeds = [int(s) for s in raw.split(",")]
+    except ValueError:
+        raise ConfigError(
+            f"--seeds must be comma-separated integers >= 0, e.g. 0,1,2; got {raw!r}"
+        ) from None
+    if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
+        raise ConfigError(f"--seeds must be distinct integers >= 0, e.g. 0,1,2; got {raw!r}")
+    return seeds
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One optimisation of the sweep: its grid values (as written), seed and full settings."""
+
+    index: int
+    values: dict[str, str]
+    seed: int
+    solver: str
+    motion: str
+    max_evals: int | None
+    scene: SceneConfig
+    problem: StandUpConfig
+    options: dict[str, Any]  # the solver's options as given (the key uses them with defaults)
+    key: str
+    motion_file: bytes | None = None  # the motion file's content, for nodes that lack the file
+
+    @property
+    def run_dir(self) -> str:
+        """The cell's run folder, relative to the sweep folder."""
+        return f"runs/{self.key[:16]}"
+
+    def label(self) -> str:
+        return _label(self.values, self.seed)
+
+
+def _label(values: dict[str, str], seed: int) -> str:
+    return ", ".join([*(f"{k}={v}" for k, v in values.items()), f"seed {seed}"])
+
+
+@dataclass
+class SweepPlan:
+    grid: dict[str, list[str]]
+    seeds: list[int]
+    cells: list[Cell]
+    settings: dict[str, Any]  # the command's settings, for sweep.json
+
+
+def _file_digest(spec: str) -> str | None:
+    path = Path(spec)
+    if spec in ("demo", "builtin") or not path.is_file():
+        return None
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def cell_key(
+    scene: SceneConfig,
+    problem: StandUpConfig,
+    solver: str,
+    options: dict[str, Any],
+    seed: int,
+    motion: str,
+    max_evals: int | None,
+) -> str:
+    """SHA-256 of everything that decides a cell's result (solver options with defaults)."""
+    from talos_sts.optimize import get_solver
+
+    payload = {
+        "scene": dataclasses.asdict(scene),
+        "problem": dataclasses.asdict(problem),
+        "solver": solver,
+        "solver_options": get_solver(solver)(options).options.to_dict(),
+        "seed": seed,
+        "max_evals": max_evals,
+        "motion": motion,
+        "motion_sha256": _file_digest(motion),
+    }
+    text = json.dumps(payload, sort_keys=True, default=repr)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def plan_sweep(args: argparse.Namespace) -> SweepPlan:
+    """Every cell of the sweep, each one's settings parsed and checked exactly as
+    ``talos-sts optimize`` checks them (``--config``, ``--set``, then the grid's values)."""
+    from talos_sts.optimize import get_solver
+    from talos_sts.pipeline.settings import SECTIONS, optimize_configs
+
+    grid = parse_grid(args.grid, SECTIONS)
+    seeds = parse_seeds(args.seeds)
+    if args.max_evals is not None and args.max_evals < 1:
+        raise ConfigError(f"--max-evals must be >= 1; got {args.max_evals}")
+    if args.cpus_per_task < 1:
+        raise ConfigError(f"--cpus-per-task must be >= 1; got {args.cpus_per_task}")
+    if args.motion not in ("demo", "builtin") and not Path(args.motion).is_file():
+        raise ConfigError(f"--motion {args.motion!r}: no such file (or use demo, builtin)")
+    combos = list(itertools.product(*grid.values())) if grid else [()]
+    is_file = args.motion not in ("demo", "builtin")
+    motion_file = Path(args.motion).read_bytes() if is_file else None
+    cells: list[Cell] = []
+    for combo in combos:
+        values = dict(zip(grid, combo, strict=True))
+        cell_args = copy.copy(args)
+        cell_args.overrides = [*args.overrides, *(f"{k}={v}" for k, v in values.items())]
+        try:
+            scene, problem, options = optimize_configs(cell_args)
+            get_solver(args.solver)(options)  # unknown or ill-typed solver options
+        except ConfigError as exc:
+            where = ", ".join(f"{k}={v}" for k, v in values.items())
+            raise ConfigError(f"{exc}{f' (grid cell {where})' if where else ''}") from None
+        for seed in seeds:
+            key = cell_key(scene, problem, args.solver, options, seed, args.motion, args.max_evals)
+            twin = next((c for c in cells if c.key == key), None)
+            if twin is not None:  # two tasks would write one run folder at once
+                raise ConfigError(
+                    f"grid cells {twin.label()} and {_label(values, seed)} have the same "
+                    "settings; drop one of the values"
+                )
+            cells.append(
+                Cell(
+                    len(cells),
+                    values,
+                    seed,
+                    args.solver,
+                    args.motion,
+                    args.max_evals,
+                    scene,
+                    problem,
+                    options,
+                    key,
+                    motion_file,
+                )
+            )
+    settings = {
+        "grid": grid,
+        "seeds": seeds,
+        "solver": args.solver,
+        "motion": args.motion,
+        "rbf": args.rbf,
+        "max_evals": args.max_evals,
+        "cpus_per_task": args.cpus_per_task,
+        "config_file": str(args.config) if args.config else None,
+        "config_sections": load_sections(args.config) if args.config else {},
+        "set": list(args.overrides),
+    }
+    return SweepPlan(grid, seeds, cells, settings)
