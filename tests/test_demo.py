@@ -16,11 +16,11 @@ from typing import Any
 import numpy as np
 import pytest
 
-from talos_sts.pipeline.demo import (
+from talos_sts.pipeline.demo import run_demo
+from talos_sts.pipeline.demo_plan import (
     FILES,
     DemoBudget,
     load_demo_trajectory,
-    run_demo,
     talos_sagittal_angles,
 )
 from talos_sts.report.render import rendering_available

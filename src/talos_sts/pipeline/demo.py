@@ -41,10 +41,8 @@ swap (``.<name>.old``, ``.<name>.tmp-<pid>-XXXX`` siblings) are tidied.
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import datetime as _dt
-import io
 import json
 import logging
 import math
@@ -53,403 +51,50 @@ import platform
 import re
 import shutil
 import time
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from talos_sts import io as outputs
-from talos_sts.errors import ConfigError, RenderError, TrajectoryError
-from talos_sts.optimize import SOLVERS, Progress
+from talos_sts.pipeline.demo_plan import (
+    FILES,
+    OWN_FILES,
+    PAPER_FMINCON_S,
+    PAPER_GA_S,
+    PAPER_M,
+    DemoBudget,
+    ProgressFn,
+    human_angles_at,
+    load_demo_trajectory,
+    talos_sagittal_angles,
+)
+from talos_sts.pipeline.demo_renders import _renders
+from talos_sts.pipeline.demo_summary import (
+    _cpu_model,
+    _Forwarder,
+    _run_summary,
+    _table_csv,
+    _verdict_dict,
+)
 from talos_sts.pipeline.runs import (
-    RUN_FILES,
     RunOutcome,
     atomic_write_text,
-    helper_dict,
     optimize_standup,
-    robustness_dict,
     versions,
     write_run,
 )
 from talos_sts.problem.costs import total_cost
 from talos_sts.problem.standup import StandUpConfig, StandUpProblem
-from talos_sts.problem.trajectory import JointTrajectory, builtin_standup
-from talos_sts.robot.sagittal import SAGITTAL_ANGLES, sagittal_from_talos_targets
-from talos_sts.robot.scene import SceneConfig, TalosScene, build_scene
+from talos_sts.robot.scene import SceneConfig, build_scene
 from talos_sts.robot.sim import Simulator
-from talos_sts.robot.torques import saturated_dicts, summary_line
-from talos_sts.robot.verdict import StandVerdict, judge
+from talos_sts.robot.verdict import judge
 
 if TYPE_CHECKING:
-    from talos_sts.motion.types import JointAngles
+    pass
 
 log = logging.getLogger(__name__)
-
-#: The paper's wall times [s] (MATLAB on "a typical desktop pc with i7 processor"), at m = 6.
-PAPER_FMINCON_S = 41.0
-PAPER_GA_S = 4922.0
-PAPER_M = 6
-
-FILES: dict[str, str] = {
-    "report": "index.html",
-    "summary": "summary.json",
-    "table": "table.csv",
-    "fig3": "fig3_convergence.png",
-    "fig4": "fig4_force_profiles.png",
-    "pull_components": "pull_components.png",
-    "angles": "angles.png",
-    "fig5_seated": "fig5_seated.png",
-    "fig5_standing": "fig5_standing.png",
-    "filmstrip": "filmstrip.png",
-    "video_assisted": "standup_assisted.mp4",
-    "video_unassisted": "standup_unassisted.mp4",
-}
-
-#: The demo's own files in ``out_dir`` (patterns): replaced as one set, every other file kept.
-OWN_FILES: tuple[str, ...] = (*FILES.values(), *(f"runs/*/{name}" for name in RUN_FILES))
-
-TABLE_COLUMNS: tuple[str, ...] = (
-    "run",
-    "solver",
-    "m",
-    "J",
-    "K1*f1_head",
-    "K2*f2_foot_pitch",
-    "K3*f3_torso_vel",
-    "K4*f4_weights",
-    "peak_force_left_N",
-    "peak_force_right_N",
-    "impulse_left_Ns",
-    "impulse_right_Ns",
-    "nfev",
-    "wall_time_s",
-    "paper_wall_time_s",
-    "stood_up",
-)
-
-# Display names, from the solvers' registry (talos_sts.optimize.SOLVERS).
-SOLVER_NAMES = {name: cls.title or name for name, cls in SOLVERS.items()}
-
-ProgressFn = Callable[[str], None]
-
-
-# -- budgets ----------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class DemoRun:
-    """One optimisation run of the demo.
-
-    Attributes:
-        name: folder name under ``runs/`` (``slsqp_m6``).
-        solver: registry name (``slsqp``, ``ga``, ``cmaes``).
-        m: number of RBFs.
-        max_evals: budget of simulated stand-ups.
-        options: the solver's options (see :mod:`talos_sts.optimize`).
-    """
-
-    name: str
-    solver: str
-    m: int
-    max_evals: int
-    options: Mapping[str, Any] = field(default_factory=dict)
-
-    @property
-    def label(self) -> str:
-        return f"{SOLVER_NAMES.get(self.solver, self.solver)}, m = {self.m}"
-
-
-@dataclass(frozen=True)
-class DemoBudget:
-    """How much work the demo does: solver budgets and render sizes.
-
-    One evaluation (a 4-5 s simulated stand-up) takes about 0.1 s of one core, so on a 2-core
-    machine (batches run in parallel) :meth:`full` runs about 5 minutes (measured: 400 s with
-    other jobs sharing the 2 cores), :meth:`quick` about 30 s and :meth:`tiny` (for tests)
-    about 10 s, renders included; the renders and videos of :meth:`full` take about 30 s.
-
-    Attributes:
-        runs: the optimisation runs, in order.
-        video_fps: frames per second of the MP4s [1/s].
-        video_size: (width, height) of the MP4s [px].
-        pose_size: (width, height) of the seated / standing renders [px].
-        filmstrip_frames: tiles of the filmstrip.
-        filmstrip_tile: (width, height) of each filmstrip tile [px].
-        shadows: draw shadows in renders (slower with software OpenGL).
-        progress_every_s: at most one solver progress message per run this often [s].
-        robustness: replay every run's best pull under the ten perturbations (tests that only
-            check the files' bookkeeping switch it off: it is half of a tiny demo's time).
-    """
-
-    runs: tuple[DemoRun, ...]
-    video_fps: float = 30.0
-    video_size: tuple[int, int] = (640, 360)
-    pose_size: tuple[int, int] = (640, 480)
-    filmstrip_frames: int = 6
-    filmstrip_tile: tuple[int, int] = (400, 360)  # wide: the pull arrows reach ahead of the hands
-    shadows: bool = True
-    progress_every_s: float = 2.0
-    robustness: bool = True
-
-    def __post_init__(self) -> None:
-        names = [r.name for r in self.runs]
-        if not names or len(set(names)) != len(names):
-            raise ConfigError(f"the demo needs at least one run and unique run names; got {names}")
-        if not (self.video_fps > 0 and self.progress_every_s >= 0):
-            raise ConfigError("video_fps must be > 0 and progress_every_s >= 0")
-
-    @classmethod
-    def full(cls) -> DemoBudget:
-        """SLSQP until it converges (capped at 400 / 420 evaluations), GA 2400, CMA-ES 600."""
-        return cls(
-            runs=(
-                DemoRun("slsqp_m6", "slsqp", 6, 400, {"maxiter": 100}),
-                DemoRun(
-                    "ga_m6", "ga", 6, 2400, {"pop_size": 30, "max_gen": 79, "stall_generations": 25}
-                ),
-                DemoRun("slsqp_m20", "slsqp", 20, 420, {"maxiter": 100}),
-                DemoRun("cmaes_m6", "cmaes", 6, 600, {"sigma0": 0.25}),
-            )
-        )
-
-    @classmethod
-    def quick(cls) -> DemoBudget:
-        """About 60 evaluations per run, GA population 10, small videos without shadows."""
-        return cls(
-            runs=(
-                DemoRun("slsqp_m6", "slsqp", 6, 56, {"maxiter": 100}),
-                DemoRun("ga_m6", "ga", 6, 60, {"pop_size": 10, "max_gen": 5}),
-                DemoRun("slsqp_m20", "slsqp", 20, 63, {"maxiter": 100}),
-                DemoRun("cmaes_m6", "cmaes", 6, 60, {"sigma0": 0.25}),
-            ),
-            video_fps=15.0,
-            video_size=(480, 272),
-            pose_size=(480, 360),
-            filmstrip_tile=(300, 270),
-            shadows=False,
-        )
-
-    @classmethod
-    def tiny(cls) -> DemoBudget:
-        """The smallest budget that runs every step (for tests): 1-2 batches per solver."""
-        return cls(
-            runs=(
-                DemoRun("slsqp_m6", "slsqp", 6, 14, {"maxiter": 100}),
-                DemoRun("ga_m6", "ga", 6, 12, {"pop_size": 6, "max_gen": 1}),
-                DemoRun("slsqp_m20", "slsqp", 20, 21, {"maxiter": 100}),
-                DemoRun("cmaes_m6", "cmaes", 6, 10, {"popsize": 4}),
-            ),
-            video_fps=5.0,
-            video_size=(320, 240),
-            pose_size=(320, 240),
-            filmstrip_frames=4,
-            filmstrip_tile=(120, 180),
-            shadows=False,
-            progress_every_s=0.0,
-        )
-
-
-# -- the demonstration ------------------------------------------------------------------------
-
-
-def load_demo_trajectory(scene: TalosScene) -> tuple[JointTrajectory, JointAngles | None, str]:
-    """The bundled demonstration retargeted onto TALOS: (targets, human angles, note).
-
-    Uses :func:`.retarget.demo_trajectory`; when that module cannot be imported, falls
-    back to :func:`~talos_sts.problem.trajectory.builtin_standup` (human angles ``None``) and
-    says so in the note. Only an ``ImportError`` falls back; any other error propagates.
-    """
-    try:
-        from talos_sts.pipeline.retarget import demo_trajectory
-    except ImportError as exc:
-        log.warning("retargeting unavailable (%s); using the builtin stand-up", exc)
-        note = (
-            "the retargeting module could not be imported "
-            f"({type(exc).__name__}: {exc}), so TALOS follows the builtin stand-up instead: a "
-            "kinematic path through four key poses with minimum-jerk blends, not a human "
-            "recording."
-        )
-        return builtin_standup(scene), None, note
-    trajectory, human = demo_trajectory(scene)
-    note = (
-        "the bundled demonstration was generated by a model of a human sit-to-stand (marker "
-        "trajectories written to a C3D file), not recorded from a person with motion capture as "
-        "in the paper; its angles were retargeted onto TALOS's joints. Give a real recording "
-        "with 'talos-sts optimize --motion FILE' to use one."
-    )
-    return trajectory, human, note
-
-
-def talos_sagittal_angles(scene: TalosScene, joints: NDArray[np.float64]) -> dict[str, Any]:
-    """TALOS's left-side joint angles mapped back to the six human sagittal angles [deg].
-
-    ``joints`` (T, n_joints) [rad] in the scene's joint order (targets, or positions taken
-    from ``qpos[:, scene.joint_qpos_adr]``). The inverse of
-    :func:`talos_sts.robot.sagittal.talos_targets_from_sagittal`, with the feet flat.
-    """
-
-    named = {n: joints[:, i] for i, n in enumerate(scene.joint_names)}
-    rad = sagittal_from_talos_targets(named, scene.standing_ankle_offset)
-    return {n: np.degrees(rad[n]) for n in SAGITTAL_ANGLES}
-
-
-def human_angles_at(
-    human: JointAngles, trajectory: JointTrajectory, times: NDArray[np.float64]
-) -> dict[str, Any]:
-    """The human angles [deg] at the rollout's ``times`` [s].
-
-    Retargeting may prepend a blend from TALOS's seated pose, so the human recording is aligned
-    with the trajectory's end: human time = trajectory time - (trajectory end - human end).
-    """
-    offset = max(0.0, float(trajectory.time[-1] - human.time[-1]))
-    t = np.asarray(times, dtype=float) + float(trajectory.time[0]) - offset
-    return {
-        n: np.degrees(np.interp(t, human.time, np.asarray(getattr(human, n), dtype=float)))
-        for n in SAGITTAL_ANGLES
-    }
-
-
-# -- helpers ----------------------------------------------------------------------------------
-
-
-class _Forwarder:
-    """An optimisation ``callback`` that forwards progress as text, at most every ``every_s``."""
-
-    def __init__(self, progress: ProgressFn | None, label: str, every_s: float) -> None:
-        self.progress = progress
-        self.label = label
-        self.every_s = every_s
-        self._last = -math.inf
-
-    def __call__(self, p: Progress) -> None:
-        now = time.monotonic()
-        if self.progress is None or now - self._last < self.every_s:
-            return
-        self._last = now
-        self.progress(
-            f"{self.label}: {p.stage}, {p.nfev} evaluations, best J {p.best_fun:.4g} "
-            f"({p.elapsed_s:.1f} s)"
-        )
-
-
-def _cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.lower().startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine() or "unknown CPU"
-
-
-def _verdict_dict(v: StandVerdict) -> dict[str, Any]:
-    d = v.to_dict()
-    return {
-        k: (outputs.json_float(x) if isinstance(x, (float, np.floating)) else x)
-        for k, x in d.items()
-        if k != "reasons"
-    } | {"reasons": list(v.reasons)}
-
-
-def _run_summary(spec: DemoRun, outcome: RunOutcome) -> dict[str, Any]:
-    r = outcome.result
-    peak = outcome.peak_force()
-    imp = outcome.impulse()
-    usage = outcome.torque_usage()
-    paper = {("slsqp", PAPER_M): PAPER_FMINCON_S, ("ga", PAPER_M): PAPER_GA_S}.get(
-        (spec.solver, spec.m)
-    )
-    return {
-        "name": spec.name,
-        "label": spec.label,
-        "solver": spec.solver,
-        "solver_name": SOLVER_NAMES.get(spec.solver, spec.solver),
-        "m": spec.m,
-        "seed": r.seed,
-        "max_evals": spec.max_evals,
-        "options": dict(r.options),
-        "fun": outputs.json_float(r.fun),
-        "fun0": outputs.json_float(outcome.fun0),
-        "terms": {k: outputs.json_float(v) for k, v in r.terms.items()},
-        "weights_N": [outputs.json_float(v) for v in r.x],
-        "peak_force_N": {"left": outputs.json_float(peak[0]), "right": outputs.json_float(peak[1])},
-        "peak_time_s": outputs.json_float(outcome.peak_time()),
-        "impulse_Ns": {"left": outputs.json_float(imp[0]), "right": outputs.json_float(imp[1])},
-        "nfev": r.nfev,
-        "nit": r.nit,
-        "wall_time_s": outputs.json_float(r.wall_time_s),
-        "success": r.success,
-        "message": r.message,
-        "stood": outcome.verdict.stood,
-        "reasons": list(outcome.verdict.reasons),
-        "verdict": _verdict_dict(outcome.verdict),
-        "saturated_joints": saturated_dicts(usage),
-        "torque_note": summary_line(usage),
-        "robustness": robustness_dict(outcome.robustness),
-        "helper": helper_dict(outcome),
-        "paper_wall_time_s": paper,
-        "dir": f"runs/{spec.name}",
-    }
-
-
-def _table_csv(runs: list[dict[str, Any]]) -> str:
-    """``table.csv``: one row per run, numbers with 9 significant digits."""
-
-    def num(v: Any) -> str:
-        if v is None:
-            return ""
-        if isinstance(v, bool):
-            return "yes" if v else "no"
-        if isinstance(v, int):
-            return str(v)
-        return format(float(v), ".9g")
-
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(TABLE_COLUMNS)
-    for r in runs:
-        terms = r["terms"]
-        w.writerow(
-            [
-                r["name"],
-                r["solver"],
-                num(r["m"]),
-                num(r["fun"]),
-                *(num(terms.get(k)) for k in TABLE_COLUMNS[4:8]),
-                num(r["peak_force_N"]["left"]),
-                num(r["peak_force_N"]["right"]),
-                num(r["impulse_Ns"]["left"]),
-                num(r["impulse_Ns"]["right"]),
-                num(r["nfev"]),
-                num(r["wall_time_s"]),
-                num(r["paper_wall_time_s"]),
-                num(r["stood"]),
-            ]
-        )
-    return buf.getvalue()
-
-
-def _with_start(
-    scene: TalosScene, qpos: NDArray[np.float64], t: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """A rollout's states with the seated start (t = 0) in front of them."""
-    return np.vstack([scene.seated_qpos[None], qpos]), np.concatenate([[0.0], t])
-
-
-#: Arrows of the pull in the renders: this many metres per newton (1 m for 100 N).
-ARROW_M_PER_N = 1.0 / 100.0
-
-
-def pull_arrows(scene: TalosScene, outcome: RunOutcome) -> NDArray[np.float64]:
-    """The pull at each hand as arrows (T + 1, 2, 2, 3) = (start at the hand, vector [m]) for
-    the states of :func:`_with_start` (no arrow at the seated start)."""
-    sd = outcome.rollout.sensordata[0]
-    hands = np.stack([scene.sensor(sd, f"hand_{s}_pos") for s in ("left", "right")], axis=1)
-    arrows = np.stack([hands, outcome.force_world * ARROW_M_PER_N], axis=2)  # (T, 2, 2, 3)
-    return np.concatenate([np.zeros((1, *arrows.shape[1:])), arrows])
 
 
 # -- atomic output folder ---------------------------------------------------------------------
@@ -736,93 +381,3 @@ def _build(
 
     write_report(out, summary)
     return summary
-
-
-def _renders(
-    scene: TalosScene,
-    b: DemoBudget,
-    render: bool | None,
-    best: RunOutcome,
-    unassisted_qpos: NDArray[np.float64],
-    t: NDArray[np.float64],
-    out: Path,
-    files: dict[str, str],
-    say: ProgressFn,
-) -> dict[str, Any]:
-    """Write the PNG renders and MP4s into ``files``; returns the summary's ``rendering``."""
-    if render is False:
-        msg = "rendering was switched off by the caller (render=False)."
-        return {"available": False, "message": msg, "errors": []}
-    from talos_sts.report import render as rd
-
-    ok, msg = rd.rendering_available()
-    info: dict[str, Any] = {
-        "available": ok,
-        "message": msg,
-        "errors": [],
-        "arrow_N_per_m": 1.0 / ARROW_M_PER_N,
-    }
-    if not ok:
-        say(f"renders skipped: {msg}")
-        return info
-    cam = rd.DEFAULT_CAMERA
-    assisted_q, assisted_t = _with_start(scene, best.rollout.qpos[0], t)
-    unassisted_q, _ = _with_start(scene, unassisted_qpos, t)
-
-    def video(qpos: NDArray[np.float64], path: Path) -> object:
-        return rd.write_mp4(
-            scene.model,
-            qpos,
-            assisted_t,
-            path,
-            fps=b.video_fps,
-            width=b.video_size[0],
-            height=b.video_size[1],
-            camera=cam,
-            shadows=b.shadows,
-        )
-
-    jobs: list[tuple[str, str, Callable[[Path], object]]] = [
-        (
-            "fig5_seated",
-            "render: seated",
-            lambda p: rd.render_pose_png(
-                scene.model, scene.seated_qpos, p, *b.pose_size, camera=cam, shadows=b.shadows
-            ),
-        ),
-        (
-            "fig5_standing",
-            "render: standing at the end of the assisted motion",
-            lambda p: rd.render_pose_png(
-                scene.model, assisted_q[-1], p, *b.pose_size, camera=cam, shadows=b.shadows
-            ),
-        ),
-        (
-            "filmstrip",
-            "render: filmstrip",
-            lambda p: rd.render_filmstrip(
-                scene.model,
-                assisted_q,
-                p,
-                n_frames=b.filmstrip_frames,
-                width=b.filmstrip_tile[0],
-                height=b.filmstrip_tile[1],
-                times=assisted_t,
-                camera=cam,
-                shadows=b.shadows,
-                arrows=pull_arrows(scene, best),
-            ),
-        ),
-        ("video_assisted", "video: assisted stand-up", lambda p: video(assisted_q, p)),
-        ("video_unassisted", "video: no pull", lambda p: video(unassisted_q, p)),
-    ]
-    for key, what, job in jobs:
-        say(what)
-        try:
-            job(out / FILES[key])
-        except (RenderError, TrajectoryError) as exc:  # TrajectoryError: non-finite states
-            log.warning("%s failed: %s", what, exc)
-            info["errors"].append(f"{FILES[key]}: {exc}")
-        else:
-            files[key] = FILES[key]
-    return info

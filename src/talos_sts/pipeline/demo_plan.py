@@ -1,0 +1,259 @@
+"""The demo's plan: the runs it makes and their budgets, the files it writes, the paper's
+reference numbers, and the demonstration it follows (retargeted onto TALOS)."""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from talos_sts.errors import ConfigError
+from talos_sts.optimize import SOLVERS
+from talos_sts.pipeline.runs import (
+    RUN_FILES,
+)
+from talos_sts.problem.trajectory import JointTrajectory, builtin_standup
+from talos_sts.robot.sagittal import SAGITTAL_ANGLES, sagittal_from_talos_targets
+from talos_sts.robot.scene import TalosScene
+
+if TYPE_CHECKING:
+    from talos_sts.motion.types import JointAngles
+
+log = logging.getLogger(__name__)
+
+
+#: The paper's wall times [s] (MATLAB on "a typical desktop pc with i7 processor"), at m = 6.
+PAPER_FMINCON_S = 41.0
+
+
+PAPER_GA_S = 4922.0
+
+
+PAPER_M = 6
+
+
+FILES: dict[str, str] = {
+    "report": "index.html",
+    "summary": "summary.json",
+    "table": "table.csv",
+    "fig3": "fig3_convergence.png",
+    "fig4": "fig4_force_profiles.png",
+    "pull_components": "pull_components.png",
+    "angles": "angles.png",
+    "fig5_seated": "fig5_seated.png",
+    "fig5_standing": "fig5_standing.png",
+    "filmstrip": "filmstrip.png",
+    "video_assisted": "standup_assisted.mp4",
+    "video_unassisted": "standup_unassisted.mp4",
+}
+
+
+#: The demo's own files in ``out_dir`` (patterns): replaced as one set, every other file kept.
+OWN_FILES: tuple[str, ...] = (*FILES.values(), *(f"runs/*/{name}" for name in RUN_FILES))
+
+
+TABLE_COLUMNS: tuple[str, ...] = (
+    "run",
+    "solver",
+    "m",
+    "J",
+    "K1*f1_head",
+    "K2*f2_foot_pitch",
+    "K3*f3_torso_vel",
+    "K4*f4_weights",
+    "peak_force_left_N",
+    "peak_force_right_N",
+    "impulse_left_Ns",
+    "impulse_right_Ns",
+    "nfev",
+    "wall_time_s",
+    "paper_wall_time_s",
+    "stood_up",
+)
+
+
+# Display names, from the solvers' registry (talos_sts.optimize.SOLVERS).
+SOLVER_NAMES = {name: cls.title or name for name, cls in SOLVERS.items()}
+
+
+ProgressFn = Callable[[str], None]
+
+
+# -- budgets ----------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class DemoRun:
+    """One optimisation run of the demo.
+
+    Attributes:
+        name: folder name under ``runs/`` (``slsqp_m6``).
+        solver: registry name (``slsqp``, ``ga``, ``cmaes``).
+        m: number of RBFs.
+        max_evals: budget of simulated stand-ups.
+        options: the solver's options (see :mod:`talos_sts.optimize`).
+    """
+
+    name: str
+    solver: str
+    m: int
+    max_evals: int
+    options: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def label(self) -> str:
+        return f"{SOLVER_NAMES.get(self.solver, self.solver)}, m = {self.m}"
+
+
+@dataclass(frozen=True)
+class DemoBudget:
+    """How much work the demo does: solver budgets and render sizes.
+
+    One evaluation (a 4-5 s simulated stand-up) takes about 0.1 s of one core, so on a 2-core
+    machine (batches run in parallel) :meth:`full` runs about 5 minutes (measured: 400 s with
+    other jobs sharing the 2 cores), :meth:`quick` about 30 s and :meth:`tiny` (for tests)
+    about 10 s, renders included; the renders and videos of :meth:`full` take about 30 s.
+
+    Attributes:
+        runs: the optimisation runs, in order.
+        video_fps: frames per second of the MP4s [1/s].
+        video_size: (width, height) of the MP4s [px].
+        pose_size: (width, height) of the seated / standing renders [px].
+        filmstrip_frames: tiles of the filmstrip.
+        filmstrip_tile: (width, height) of each filmstrip tile [px].
+        shadows: draw shadows in renders (slower with software OpenGL).
+        progress_every_s: at most one solver progress message per run this often [s].
+        robustness: replay every run's best pull under the ten perturbations (tests that only
+            check the files' bookkeeping switch it off: it is half of a tiny demo's time).
+    """
+
+    runs: tuple[DemoRun, ...]
+    video_fps: float = 30.0
+    video_size: tuple[int, int] = (640, 360)
+    pose_size: tuple[int, int] = (640, 480)
+    filmstrip_frames: int = 6
+    filmstrip_tile: tuple[int, int] = (400, 360)  # wide: the pull arrows reach ahead of the hands
+    shadows: bool = True
+    progress_every_s: float = 2.0
+    robustness: bool = True
+
+    def __post_init__(self) -> None:
+        names = [r.name for r in self.runs]
+        if not names or len(set(names)) != len(names):
+            raise ConfigError(f"the demo needs at least one run and unique run names; got {names}")
+        if not (self.video_fps > 0 and self.progress_every_s >= 0):
+            raise ConfigError("video_fps must be > 0 and progress_every_s >= 0")
+
+    @classmethod
+    def full(cls) -> DemoBudget:
+        """SLSQP until it converges (capped at 400 / 420 evaluations), GA 2400, CMA-ES 600."""
+        return cls(
+            runs=(
+                DemoRun("slsqp_m6", "slsqp", 6, 400, {"maxiter": 100}),
+                DemoRun(
+                    "ga_m6", "ga", 6, 2400, {"pop_size": 30, "max_gen": 79, "stall_generations": 25}
+                ),
+                DemoRun("slsqp_m20", "slsqp", 20, 420, {"maxiter": 100}),
+                DemoRun("cmaes_m6", "cmaes", 6, 600, {"sigma0": 0.25}),
+            )
+        )
+
+    @classmethod
+    def quick(cls) -> DemoBudget:
+        """About 60 evaluations per run, GA population 10, small videos without shadows."""
+        return cls(
+            runs=(
+                DemoRun("slsqp_m6", "slsqp", 6, 56, {"maxiter": 100}),
+                DemoRun("ga_m6", "ga", 6, 60, {"pop_size": 10, "max_gen": 5}),
+                DemoRun("slsqp_m20", "slsqp", 20, 63, {"maxiter": 100}),
+                DemoRun("cmaes_m6", "cmaes", 6, 60, {"sigma0": 0.25}),
+            ),
+            video_fps=15.0,
+            video_size=(480, 272),
+            pose_size=(480, 360),
+            filmstrip_tile=(300, 270),
+            shadows=False,
+        )
+
+    @classmethod
+    def tiny(cls) -> DemoBudget:
+        """The smallest budget that runs every step (for tests): 1-2 batches per solver."""
+        return cls(
+            runs=(
+                DemoRun("slsqp_m6", "slsqp", 6, 14, {"maxiter": 100}),
+                DemoRun("ga_m6", "ga", 6, 12, {"pop_size": 6, "max_gen": 1}),
+                DemoRun("slsqp_m20", "slsqp", 20, 21, {"maxiter": 100}),
+                DemoRun("cmaes_m6", "cmaes", 6, 10, {"popsize": 4}),
+            ),
+            video_fps=5.0,
+            video_size=(320, 240),
+            pose_size=(320, 240),
+            filmstrip_frames=4,
+            filmstrip_tile=(120, 180),
+            shadows=False,
+            progress_every_s=0.0,
+        )
+
+
+# -- the demonstration ------------------------------------------------------------------------
+
+
+def load_demo_trajectory(scene: TalosScene) -> tuple[JointTrajectory, JointAngles | None, str]:
+    """The bundled demonstration retargeted onto TALOS: (targets, human angles, note).
+
+    Uses :func:`.retarget.demo_trajectory`; when that module cannot be imported, falls
+    back to :func:`~talos_sts.problem.trajectory.builtin_standup` (human angles ``None``) and
+    says so in the note. Only an ``ImportError`` falls back; any other error propagates.
+    """
+    try:
+        from talos_sts.pipeline.retarget import demo_trajectory
+    except ImportError as exc:
+        log.warning("retargeting unavailable (%s); using the builtin stand-up", exc)
+        note = (
+            "the retargeting module could not be imported "
+            f"({type(exc).__name__}: {exc}), so TALOS follows the builtin stand-up instead: a "
+            "kinematic path through four key poses with minimum-jerk blends, not a human "
+            "recording."
+        )
+        return builtin_standup(scene), None, note
+    trajectory, human = demo_trajectory(scene)
+    note = (
+        "the bundled demonstration was generated by a model of a human sit-to-stand (marker "
+        "trajectories written to a C3D file), not recorded from a person with motion capture as "
+        "in the paper; its angles were retargeted onto TALOS's joints. Give a real recording "
+        "with 'talos-sts optimize --motion FILE' to use one."
+    )
+    return trajectory, human, note
+
+
+def talos_sagittal_angles(scene: TalosScene, joints: NDArray[np.float64]) -> dict[str, Any]:
+    """TALOS's left-side joint angles mapped back to the six human sagittal angles [deg].
+
+    ``joints`` (T, n_joints) [rad] in the scene's joint order (targets, or positions taken
+    from ``qpos[:, scene.joint_qpos_adr]``). The inverse of
+    :func:`talos_sts.robot.sagittal.talos_targets_from_sagittal`, with the feet flat.
+    """
+
+    named = {n: joints[:, i] for i, n in enumerate(scene.joint_names)}
+    rad = sagittal_from_talos_targets(named, scene.standing_ankle_offset)
+    return {n: np.degrees(rad[n]) for n in SAGITTAL_ANGLES}
+
+
+def human_angles_at(
+    human: JointAngles, trajectory: JointTrajectory, times: NDArray[np.float64]
+) -> dict[str, Any]:
+    """The human angles [deg] at the rollout's ``times`` [s].
+
+    Retargeting may prepend a blend from TALOS's seated pose, so the human recording is aligned
+    with the trajectory's end: human time = trajectory time - (trajectory end - human end).
+    """
+    offset = max(0.0, float(trajectory.time[-1] - human.time[-1]))
+    t = np.asarray(times, dtype=float) + float(trajectory.time[0]) - offset
+    return {
+        n: np.degrees(np.interp(t, human.time, np.asarray(getattr(human, n), dtype=float)))
+        for n in SAGITTAL_ANGLES
+    }

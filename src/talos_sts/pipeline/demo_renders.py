@@ -1,0 +1,114 @@
+"""The demo's renders: the seated and standing poses, the filmstrip and the two videos."""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from talos_sts.errors import RenderError, TrajectoryError
+from talos_sts.pipeline.demo_plan import FILES, DemoBudget, ProgressFn
+from talos_sts.pipeline.demo_summary import ARROW_M_PER_N, _with_start, pull_arrows
+from talos_sts.pipeline.runs import (
+    RunOutcome,
+)
+from talos_sts.robot.scene import TalosScene
+
+if TYPE_CHECKING:
+    pass
+
+log = logging.getLogger(__name__)
+
+
+def _renders(
+    scene: TalosScene,
+    b: DemoBudget,
+    render: bool | None,
+    best: RunOutcome,
+    unassisted_qpos: NDArray[np.float64],
+    t: NDArray[np.float64],
+    out: Path,
+    files: dict[str, str],
+    say: ProgressFn,
+) -> dict[str, Any]:
+    """Write the PNG renders and MP4s into ``files``; returns the summary's ``rendering``."""
+    if render is False:
+        msg = "rendering was switched off by the caller (render=False)."
+        return {"available": False, "message": msg, "errors": []}
+    from talos_sts.report import render as rd
+
+    ok, msg = rd.rendering_available()
+    info: dict[str, Any] = {
+        "available": ok,
+        "message": msg,
+        "errors": [],
+        "arrow_N_per_m": 1.0 / ARROW_M_PER_N,
+    }
+    if not ok:
+        say(f"renders skipped: {msg}")
+        return info
+    cam = rd.DEFAULT_CAMERA
+    assisted_q, assisted_t = _with_start(scene, best.rollout.qpos[0], t)
+    unassisted_q, _ = _with_start(scene, unassisted_qpos, t)
+
+    def video(qpos: NDArray[np.float64], path: Path) -> object:
+        return rd.write_mp4(
+            scene.model,
+            qpos,
+            assisted_t,
+            path,
+            fps=b.video_fps,
+            width=b.video_size[0],
+            height=b.video_size[1],
+            camera=cam,
+            shadows=b.shadows,
+        )
+
+    jobs: list[tuple[str, str, Callable[[Path], object]]] = [
+        (
+            "fig5_seated",
+            "render: seated",
+            lambda p: rd.render_pose_png(
+                scene.model, scene.seated_qpos, p, *b.pose_size, camera=cam, shadows=b.shadows
+            ),
+        ),
+        (
+            "fig5_standing",
+            "render: standing at the end of the assisted motion",
+            lambda p: rd.render_pose_png(
+                scene.model, assisted_q[-1], p, *b.pose_size, camera=cam, shadows=b.shadows
+            ),
+        ),
+        (
+            "filmstrip",
+            "render: filmstrip",
+            lambda p: rd.render_filmstrip(
+                scene.model,
+                assisted_q,
+                p,
+                n_frames=b.filmstrip_frames,
+                width=b.filmstrip_tile[0],
+                height=b.filmstrip_tile[1],
+                times=assisted_t,
+                camera=cam,
+                shadows=b.shadows,
+                arrows=pull_arrows(scene, best),
+            ),
+        ),
+        ("video_assisted", "video: assisted stand-up", lambda p: video(assisted_q, p)),
+        ("video_unassisted", "video: no pull", lambda p: video(unassisted_q, p)),
+    ]
+    for key, what, job in jobs:
+        say(what)
+        try:
+            job(out / FILES[key])
+        except (RenderError, TrajectoryError) as exc:  # TrajectoryError: non-finite states
+            log.warning("%s failed: %s", what, exc)
+            info["errors"].append(f"{FILES[key]}: {exc}")
+        else:
+            files[key] = FILES[key]
+    return info

@@ -1,0 +1,178 @@
+"""The demo's summary: each run's entry of ``summary.json``, the table (``table.csv``), the
+machine, and the pull's arrows drawn on the renders."""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import platform
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from talos_sts import io as outputs
+from talos_sts.optimize import Progress
+from talos_sts.pipeline.demo_plan import (
+    PAPER_FMINCON_S,
+    PAPER_GA_S,
+    PAPER_M,
+    SOLVER_NAMES,
+    TABLE_COLUMNS,
+    DemoRun,
+    ProgressFn,
+)
+from talos_sts.pipeline.runs import (
+    RunOutcome,
+    helper_dict,
+    robustness_dict,
+)
+from talos_sts.robot.scene import TalosScene
+from talos_sts.robot.torques import saturated_dicts, summary_line
+from talos_sts.robot.verdict import StandVerdict
+
+if TYPE_CHECKING:
+    pass
+
+
+# -- helpers ----------------------------------------------------------------------------------
+
+
+class _Forwarder:
+    """An optimisation ``callback`` that forwards progress as text, at most every ``every_s``."""
+
+    def __init__(self, progress: ProgressFn | None, label: str, every_s: float) -> None:
+        self.progress = progress
+        self.label = label
+        self.every_s = every_s
+        self._last = -math.inf
+
+    def __call__(self, p: Progress) -> None:
+        now = time.monotonic()
+        if self.progress is None or now - self._last < self.every_s:
+            return
+        self._last = now
+        self.progress(
+            f"{self.label}: {p.stage}, {p.nfev} evaluations, best J {p.best_fun:.4g} "
+            f"({p.elapsed_s:.1f} s)"
+        )
+
+
+def _cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.lower().startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine() or "unknown CPU"
+
+
+def _verdict_dict(v: StandVerdict) -> dict[str, Any]:
+    d = v.to_dict()
+    return {
+        k: (outputs.json_float(x) if isinstance(x, (float, np.floating)) else x)
+        for k, x in d.items()
+        if k != "reasons"
+    } | {"reasons": list(v.reasons)}
+
+
+def _run_summary(spec: DemoRun, outcome: RunOutcome) -> dict[str, Any]:
+    r = outcome.result
+    peak = outcome.peak_force()
+    imp = outcome.impulse()
+    usage = outcome.torque_usage()
+    paper = {("slsqp", PAPER_M): PAPER_FMINCON_S, ("ga", PAPER_M): PAPER_GA_S}.get(
+        (spec.solver, spec.m)
+    )
+    return {
+        "name": spec.name,
+        "label": spec.label,
+        "solver": spec.solver,
+        "solver_name": SOLVER_NAMES.get(spec.solver, spec.solver),
+        "m": spec.m,
+        "seed": r.seed,
+        "max_evals": spec.max_evals,
+        "options": dict(r.options),
+        "fun": outputs.json_float(r.fun),
+        "fun0": outputs.json_float(outcome.fun0),
+        "terms": {k: outputs.json_float(v) for k, v in r.terms.items()},
+        "weights_N": [outputs.json_float(v) for v in r.x],
+        "peak_force_N": {"left": outputs.json_float(peak[0]), "right": outputs.json_float(peak[1])},
+        "peak_time_s": outputs.json_float(outcome.peak_time()),
+        "impulse_Ns": {"left": outputs.json_float(imp[0]), "right": outputs.json_float(imp[1])},
+        "nfev": r.nfev,
+        "nit": r.nit,
+        "wall_time_s": outputs.json_float(r.wall_time_s),
+        "success": r.success,
+        "message": r.message,
+        "stood": outcome.verdict.stood,
+        "reasons": list(outcome.verdict.reasons),
+        "verdict": _verdict_dict(outcome.verdict),
+        "saturated_joints": saturated_dicts(usage),
+        "torque_note": summary_line(usage),
+        "robustness": robustness_dict(outcome.robustness),
+        "helper": helper_dict(outcome),
+        "paper_wall_time_s": paper,
+        "dir": f"runs/{spec.name}",
+    }
+
+
+def _table_csv(runs: list[dict[str, Any]]) -> str:
+    """``table.csv``: one row per run, numbers with 9 significant digits."""
+
+    def num(v: Any) -> str:
+        if v is None:
+            return ""
+        if isinstance(v, bool):
+            return "yes" if v else "no"
+        if isinstance(v, int):
+            return str(v)
+        return format(float(v), ".9g")
+
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(TABLE_COLUMNS)
+    for r in runs:
+        terms = r["terms"]
+        w.writerow(
+            [
+                r["name"],
+                r["solver"],
+                num(r["m"]),
+                num(r["fun"]),
+                *(num(terms.get(k)) for k in TABLE_COLUMNS[4:8]),
+                num(r["peak_force_N"]["left"]),
+                num(r["peak_force_N"]["right"]),
+                num(r["impulse_Ns"]["left"]),
+                num(r["impulse_Ns"]["right"]),
+                num(r["nfev"]),
+                num(r["wall_time_s"]),
+                num(r["paper_wall_time_s"]),
+                num(r["stood"]),
+            ]
+        )
+    return buf.getvalue()
+
+
+def _with_start(
+    scene: TalosScene, qpos: NDArray[np.float64], t: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """A rollout's states with the seated start (t = 0) in front of them."""
+    return np.vstack([scene.seated_qpos[None], qpos]), np.concatenate([[0.0], t])
+
+
+#: Arrows of the pull in the renders: this many metres per newton (1 m for 100 N).
+ARROW_M_PER_N = 1.0 / 100.0
+
+
+def pull_arrows(scene: TalosScene, outcome: RunOutcome) -> NDArray[np.float64]:
+    """The pull at each hand as arrows (T + 1, 2, 2, 3) = (start at the hand, vector [m]) for
+    the states of :func:`_with_start` (no arrow at the seated start)."""
+    sd = outcome.rollout.sensordata[0]
+    hands = np.stack([scene.sensor(sd, f"hand_{s}_pos") for s in ("left", "right")], axis=1)
+    arrows = np.stack([hands, outcome.force_world * ARROW_M_PER_N], axis=2)  # (T, 2, 2, 3)
+    return np.concatenate([np.zeros((1, *arrows.shape[1:])), arrows])
