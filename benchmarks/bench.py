@@ -50,7 +50,8 @@ from talos_sts.pipeline.retarget import demo_trajectory
 from talos_sts.problem.costs import total_cost
 from talos_sts.problem.standup import StandUpConfig, StandUpProblem
 from talos_sts.problem.trajectory import JointTrajectory, builtin_standup
-from talos_sts.robot.scene import SceneConfig, TalosScene, build_scene
+from talos_sts.robot.scene import SceneConfig, TalosScene
+from talos_sts.robot.scene_build import build_scene
 from talos_sts.robot.sim import Simulator
 
 log = logging.getLogger("bench")

@@ -43,7 +43,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = ap.parse_args(argv)
 
     from talos_sts.pipeline.retarget import RetargetConfig, retarget_file
-    from talos_sts.robot.scene import build_scene
+    from talos_sts.robot.scene_build import build_scene
 
     scene = build_scene()
     rows: list[dict[str, Any]] = []

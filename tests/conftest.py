@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import pytest
 
-from talos_sts.robot.scene import SceneConfig, TalosScene, build_scene
+from talos_sts.robot.scene import SceneConfig, TalosScene
+from talos_sts.robot.scene_build import build_scene
 from talos_sts.robot.sim import Simulator
 
 V1_CONFIG = SceneConfig(urdf_variant="talos_reduced", pull_direction="forearm")

@@ -11,7 +11,8 @@ import pytest
 
 from talos_sts.errors import ConfigError
 from talos_sts.robot.balance import BalanceConfig
-from talos_sts.robot.scene import SceneConfig, TalosScene, build_scene
+from talos_sts.robot.scene import SceneConfig, TalosScene
+from talos_sts.robot.scene_build import build_scene
 from talos_sts.robot.sim import HELPER_CTRL_SPEC, Simulator
 
 ON = BalanceConfig(mode="com")

@@ -272,12 +272,12 @@ def test_an_unusable_out_is_a_clear_error_before_any_work(
     argv: list[str],
     kind: str,
 ) -> None:
-    import talos_sts.robot.scene
+    import talos_sts.robot.scene_build
 
     def no_work(*a: object, **k: object) -> None:
         raise AssertionError("work started before the output folder was checked")
 
-    monkeypatch.setattr(talos_sts.robot.scene, "build_scene", no_work)
+    monkeypatch.setattr(talos_sts.robot.scene_build, "build_scene", no_work)
     out = _unusable_out(tmp_path, kind)
     flag = [] if argv[0] == "model-info" else ["--out"]
     try:

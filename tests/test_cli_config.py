@@ -25,7 +25,7 @@ def no_work(monkeypatch: pytest.MonkeyPatch) -> list[Any]:
         raise _WorkStarted
 
     monkeypatch.setattr(
-        "talos_sts.robot.scene.build_scene", build_scene
+        "talos_sts.robot.scene_build.build_scene", build_scene
     )  # imported inside commands
     return seen
 

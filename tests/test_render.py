@@ -28,7 +28,8 @@ from talos_sts.report.render import (
     rendering_available,
     write_mp4,
 )
-from talos_sts.robot.scene import TalosScene, build_scene
+from talos_sts.robot.scene import TalosScene
+from talos_sts.robot.scene_build import build_scene
 
 W, H = 160, 120
 

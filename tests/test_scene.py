@@ -6,13 +6,8 @@ import numpy as np
 import pytest
 
 from talos_sts.errors import ConfigError
-from talos_sts.robot.scene import (
-    FINGER_JOINT_SUFFIXES,
-    SceneConfig,
-    build_scene,
-    scene_summary,
-    talos_data_dir,
-)
+from talos_sts.robot.scene import FINGER_JOINT_SUFFIXES, SceneConfig, scene_summary, talos_data_dir
+from talos_sts.robot.scene_build import build_scene
 from talos_sts.robot.sim import Simulator
 from tests.test_golden import check_golden, output_keys
 

@@ -163,7 +163,8 @@ def test_bad_robust_design_settings_are_config_errors(kwargs):
 @pytest.mark.parametrize("solver", ["slsqp", "ga", "cmaes"])
 def test_every_solver_keeps_the_pull_within_the_helpers_capacity(solver):
     from talos_sts.robot.helper import HelperConfig
-    from talos_sts.robot.scene import SceneConfig, build_scene
+    from talos_sts.robot.scene import SceneConfig
+    from talos_sts.robot.scene_build import build_scene
 
     weak = build_scene(SceneConfig(helper=HelperConfig(capacity_per_hand_N=40.0)))
     p = StandUpProblem(weak, builtin_standup(weak, duration=1.0), StandUpConfig(m=3, settle_s=0.1))

@@ -14,7 +14,8 @@ from talos_sts.optimize import GAOptions, minimize
 from talos_sts.problem.costs import CostWeights
 from talos_sts.problem.standup import StandUpConfig, StandUpProblem
 from talos_sts.problem.trajectory import JointTrajectory, builtin_standup
-from talos_sts.robot.scene import SceneConfig, TalosScene, build_scene
+from talos_sts.robot.scene import SceneConfig, TalosScene
+from talos_sts.robot.scene_build import build_scene
 
 CFG = StandUpConfig(m=2, settle_s=0.0)
 OPTS = GAOptions(pop_size=3, max_gen=2, stall_generations=None)

@@ -39,7 +39,7 @@ def _progress(stream: Any = sys.stderr) -> Any:
 def cmd_retarget(args: argparse.Namespace) -> int:
     from talos_sts import io
     from talos_sts.pipeline.retarget import retarget_file, write_retarget
-    from talos_sts.robot.scene import build_scene
+    from talos_sts.robot.scene_build import build_scene
 
     io.check_output_dir(args.out)
     scene_cfg, _, _ = command_configs(args)

@@ -87,7 +87,8 @@ from talos_sts.pipeline.runs import (
 )
 from talos_sts.problem.costs import total_cost
 from talos_sts.problem.standup import StandUpConfig, StandUpProblem
-from talos_sts.robot.scene import SceneConfig, build_scene
+from talos_sts.robot.scene import SceneConfig
+from talos_sts.robot.scene_build import build_scene
 from talos_sts.robot.sim import Simulator
 from talos_sts.robot.verdict import judge
 

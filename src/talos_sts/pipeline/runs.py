@@ -205,7 +205,7 @@ def run_optimization(
     ``talos-sts sweep`` runs every cell through this same function."""
     from talos_sts.pipeline.settings import CHECKPOINT_FILE, load_motion_trajectory
     from talos_sts.problem.trajectory import read_force_csv
-    from talos_sts.robot.scene import build_scene
+    from talos_sts.robot.scene_build import build_scene
 
     say = note or (lambda _msg: None)
     initial = read_force_csv(initial_force) if initial_force else None

@@ -29,7 +29,8 @@ MJCF_FILES = ("talos_sts_scene.xml", "meshes/**/*")
 def model_info(scene_cfg: SceneConfig, export_mjcf: Path | None = None) -> dict[str, Any]:
     """The scene's summary (:func:`~talos_sts.robot.scene.scene_summary`); with ``export_mjcf``
     the scene is also written there as MJCF (``exported_mjcf`` names the file)."""
-    from talos_sts.robot.scene import build_scene, scene_summary
+    from talos_sts.robot.scene import scene_summary
+    from talos_sts.robot.scene_build import build_scene
 
     if export_mjcf:
         io.check_output_dir(export_mjcf)
@@ -72,7 +73,7 @@ def simulate(
     from talos_sts.pipeline.settings import load_motion_trajectory
     from talos_sts.problem.trajectory import ForceProfile, read_force_csv
     from talos_sts.robot.helper import summarize_pull
-    from talos_sts.robot.scene import build_scene
+    from talos_sts.robot.scene_build import build_scene
     from talos_sts.robot.sim import Simulator
     from talos_sts.robot.torques import saturated_dicts, torque_usage
     from talos_sts.robot.verdict import judge
