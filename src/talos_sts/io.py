@@ -21,6 +21,9 @@ Every file talos-sts writes goes through this module.
 * :func:`check_output_dir`: the checks every command runs on ``--out`` before any work.
 * :func:`to_jsonable` / :func:`dumps_json`: numpy scalars and arrays as Python numbers and
   lists, tuples as lists, paths as strings, NaN and infinities as ``null``: strict JSON.
+The last three live in :mod:`talos_sts.process` (the process, not the files) and are
+re-exported here:
+
 * :func:`defer_interrupts`: holds back Ctrl-C (SIGINT) while a short step that must not be torn
   (writing a result set) runs; a second Ctrl-C interrupts at once.
 * :func:`write_crash_report`: the traceback of an unexpected error, to a file in the system's
@@ -32,7 +35,6 @@ Every file talos-sts writes goes through this module.
 from __future__ import annotations
 
 import contextlib
-import datetime as _dt
 import fcntl
 import json
 import logging
@@ -40,19 +42,16 @@ import math
 import os
 import re
 import shutil
-import signal
 import tempfile
-import threading
-import traceback
-from collections.abc import Callable, Iterable, Iterator, Mapping
-from dataclasses import dataclass
+from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
-from types import FrameType, TracebackType
+from types import TracebackType
 from typing import IO, Any
 
 import numpy as np
 
 from talos_sts.errors import OutputError
+from talos_sts.process import defer_interrupts, route_mujoco_warnings, write_crash_report
 
 log = logging.getLogger(__name__)
 
@@ -481,101 +480,3 @@ class ResultSet:
                 if (p.is_file() or p.is_symlink()) and not _STAGING_RE.match(rel.parts[0]):
                     out.add(rel.as_posix())
         return sorted(out)
-
-
-# -- Ctrl-C -----------------------------------------------------------------------------------
-
-
-@dataclass
-class Deferred:
-    """What :func:`defer_interrupts` saw: ``interrupted`` is true after a held-back Ctrl-C."""
-
-    interrupted: bool = False
-
-
-@contextlib.contextmanager
-def defer_interrupts(raise_after: bool = True) -> Iterator[Deferred]:
-    """Hold back Ctrl-C (SIGINT) for the block; a second Ctrl-C interrupts at once.
-
-    After the block a held-back Ctrl-C raises ``KeyboardInterrupt`` (``raise_after``) or is only
-    recorded in the yielded :class:`Deferred`. Outside the main thread, or when SIGINT is not
-    Python's default handler, it does nothing.
-    """
-    state = Deferred()
-    main = threading.current_thread() is threading.main_thread()
-    previous = signal.getsignal(signal.SIGINT) if main else None
-    if not main or previous is not signal.default_int_handler:
-        yield state
-        return
-
-    def handler(signum: int, frame: FrameType | None) -> None:
-        if state.interrupted:
-            raise KeyboardInterrupt
-        state.interrupted = True
-        log.warning("Ctrl-C: finishing the current step first (press again to stop at once)")
-
-    signal.signal(signal.SIGINT, handler)
-    try:
-        yield state
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    if state.interrupted and raise_after:
-        raise KeyboardInterrupt
-
-
-# -- crash reports and MuJoCo's warnings ------------------------------------------------------
-
-
-def write_crash_report(
-    exc: BaseException, argv: Iterable[str] = (), directory: str | os.PathLike[str] | None = None
-) -> Path | None:
-    """Write ``exc``'s full traceback (and the command line) to a new file in ``directory``
-    (default: the system's temporary folder); returns its path, or ``None`` if that failed."""
-    from talos_sts import __version__
-
-    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-    text = (
-        f"talos-sts {__version__} crash report, {_dt.datetime.now().isoformat(timespec='seconds')}"
-        f"\ncommand: talos-sts {' '.join(argv)}\ncurrent folder: {os.getcwd()}\n\n"
-        + "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
-    )
-    try:
-        fd, name = tempfile.mkstemp(
-            dir=directory, prefix=f"talos-sts-crash-{stamp}-", suffix=".txt"
-        )
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-    except OSError:
-        return None
-    return Path(name)
-
-
-_mujoco_log = logging.getLogger("talos_sts.mujoco")
-_seen_warnings: set[str] = set()
-_seen_lock = threading.Lock()
-
-
-def _mujoco_warning(msg: str) -> None:
-    """Log MuJoCo's warning: the first of each kind at WARNING, repeats at DEBUG."""
-    kind = re.sub(r"[-+]?\d[\d.e+-]*", "#", msg)
-    with _seen_lock:
-        first = kind not in _seen_warnings
-        _seen_warnings.add(kind)
-    _mujoco_log.log(logging.WARNING if first else logging.DEBUG, "MuJoCo: %s", msg.strip())
-
-
-def route_mujoco_warnings(handler: Callable[[str], None] | None = None) -> bool:
-    """Send MuJoCo's warnings to ``handler`` (default: logging, logger ``talos_sts.mujoco``)
-    instead of ``MUJOCO_LOG.TXT`` in the current folder and stdout. Keeps a handler someone
-    else installed (returns ``False`` then)."""
-    import mujoco
-
-    getter = getattr(mujoco, "get_mju_user_warning", None)
-    setter = getattr(mujoco, "set_mju_user_warning", None)
-    if setter is None:
-        return False
-    current = getter() if getter is not None else None
-    if current is not None and current is not _mujoco_warning and handler is None:
-        return False
-    setter(handler or _mujoco_warning)
-    return True

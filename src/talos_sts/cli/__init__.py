@@ -60,7 +60,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             level=logging.INFO if args.verbose else logging.WARNING,
             format="%(levelname)s %(name)s: %(message)s",
         )
-        from talos_sts.io import route_mujoco_warnings
+        from talos_sts.process import route_mujoco_warnings
 
         route_mujoco_warnings()  # not MUJOCO_LOG.TXT in the current folder
         return COMMANDS[args.command](args)
@@ -75,7 +75,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"talos-sts {command}: error:{where}: {exc.strerror or exc}", file=sys.stderr)
         return 2
     except Exception as exc:
-        from talos_sts.io import write_crash_report
+        from talos_sts.process import write_crash_report
 
         report = write_crash_report(exc, words)
         where = f"full report: {report}" if report else "no report could be written"

@@ -41,7 +41,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from talos_sts.errors import SimulationError, TrajectoryError
-from talos_sts.io import route_mujoco_warnings
+from talos_sts.process import route_mujoco_warnings
 from talos_sts.robot.balance import BalanceController, planned_com_x
 from talos_sts.robot.scene import TalosScene
 
