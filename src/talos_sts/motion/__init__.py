@@ -29,6 +29,7 @@ from talos_sts.motion.angles import (
 from talos_sts.motion.angles_csv import looks_like_angles_csv, read_angles_csv
 from talos_sts.motion.bvh import CMU_ASF_SCALE, read_bvh
 from talos_sts.motion.c3d import read_c3d, write_c3d
+from talos_sts.motion.cleaning import ProcessingConfig, fill_gaps, lowpass, resample
 from talos_sts.motion.landmarks import (
     ANGLE_NEEDS,
     LANDMARKS,
@@ -40,17 +41,7 @@ from talos_sts.motion.landmarks import (
     normalize_name,
 )
 from talos_sts.motion.motive_csv import read_motive_csv, write_motive_csv
-from talos_sts.motion.processing import (
-    Cycle,
-    ProcessedDemo,
-    ProcessingConfig,
-    detect_cycles,
-    fill_gaps,
-    lowpass,
-    process,
-    resample,
-    scale_time,
-)
+from talos_sts.motion.processing import Cycle, ProcessedDemo, detect_cycles, process, scale_time
 from talos_sts.motion.synthetic import (
     DemoSpec,
     demo_angles,

@@ -14,15 +14,7 @@ box-bounded problem evaluated a batch at a time. Use :func:`minimize`::
 from __future__ import annotations
 
 # Importing the solver modules registers them in SOLVERS (listed as slsqp, ga, cmaes).
-from talos_sts.optimize.base import (
-    SOLVERS,
-    Progress,
-    ProgressCallback,
-    Solver,
-    SolverOptions,
-    get_solver,
-    minimize,
-)
+from talos_sts.optimize.base import SOLVERS, Solver, SolverOptions, get_solver, minimize
 from talos_sts.optimize.cmaes import CMAESOptions, CMAESSolver
 from talos_sts.optimize.ga import GAOptions, GASolver
 from talos_sts.optimize.problem import (
@@ -31,6 +23,7 @@ from talos_sts.optimize.problem import (
     Evaluation,
     FunctionProblem,
 )
+from talos_sts.optimize.recorder import Progress, ProgressCallback
 from talos_sts.optimize.result import History, OptimizeResult
 from talos_sts.optimize.slsqp import SLSQPOptions, SLSQPSolver
 

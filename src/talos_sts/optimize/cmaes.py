@@ -33,7 +33,6 @@ import numpy.typing as npt
 from talos_sts.optimize.base import (
     MAX_ITERATIONS,
     MAX_POPULATION,
-    Recorder,
     Solver,
     SolverOptions,
     check_float,
@@ -42,6 +41,7 @@ from talos_sts.optimize.base import (
 )
 from talos_sts.optimize.checkpoint import Checkpointer
 from talos_sts.optimize.problem import ProblemSpec
+from talos_sts.optimize.recorder import Recorder
 
 __all__ = ["CMAESOptions", "CMAESSolver"]
 

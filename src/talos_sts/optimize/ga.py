@@ -41,7 +41,6 @@ from talos_sts.errors import ConfigError
 from talos_sts.optimize.base import (
     MAX_ITERATIONS,
     MAX_POPULATION,
-    Recorder,
     Solver,
     SolverOptions,
     check_float,
@@ -50,6 +49,7 @@ from talos_sts.optimize.base import (
 )
 from talos_sts.optimize.checkpoint import Checkpointer
 from talos_sts.optimize.problem import ProblemSpec
+from talos_sts.optimize.recorder import Recorder
 
 __all__ = ["GAOptions", "GASolver"]
 

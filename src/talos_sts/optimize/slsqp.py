@@ -54,7 +54,6 @@ from scipy.optimize import minimize as scipy_minimize
 from talos_sts.errors import ConfigError
 from talos_sts.optimize.base import (
     MAX_ITERATIONS,
-    Recorder,
     Solver,
     SolverOptions,
     check_float,
@@ -63,6 +62,7 @@ from talos_sts.optimize.base import (
 )
 from talos_sts.optimize.checkpoint import Checkpointer
 from talos_sts.optimize.problem import ProblemSpec
+from talos_sts.optimize.recorder import Recorder
 
 __all__ = ["SLSQPOptions", "SLSQPSolver"]
 

@@ -42,7 +42,8 @@ from talos_sts.config import check_fields
 from talos_sts.errors import ConfigError
 from talos_sts.io import dumps_json
 from talos_sts.motion import read_motion
-from talos_sts.motion.processing import ProcessedDemo, ProcessingConfig, process
+from talos_sts.motion.cleaning import ProcessingConfig
+from talos_sts.motion.processing import ProcessedDemo, process
 from talos_sts.motion.synthetic import demo_path
 from talos_sts.motion.types import JointAngles
 from talos_sts.pipeline.ik import seat_off_index
