@@ -8,6 +8,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
+pytestmark = pytest.mark.slow
+
 REQUIRED = (
     "ceiling_steps_per_s",
     "eval_steps_per_s_batch64",

@@ -29,6 +29,8 @@ from talos_sts.robot.scene import TalosScene
 from tests.test_golden import check_golden, output_keys
 from tests.test_report import check_report_numbers, linked_files
 
+pytestmark = pytest.mark.slow
+
 RUN_NAMES = ["slsqp_m6", "ga_m6", "slsqp_m20", "cmaes_m6"]
 RUN_FILES = ["result.json", "force_profile.csv", "trajectory.csv", "sensors.npz", "convergence.png"]
 RENDERS = ["fig5_seated", "fig5_standing", "filmstrip", "video_assisted", "video_unassisted"]

@@ -28,12 +28,12 @@ UPDATE = os.environ.get("TALOS_STS_GOLDEN_UPDATE") == "1"
 #: The subcommands and the test that checks each one's golden keys.
 CHECKED_BY = {
     "model-info": "tests/test_cli.py::test_model_info_json_reports_the_real_talos",
-    "model-info-mjcf": "tests/test_robot_scene.py (the exported MJCF)",
+    "model-info-mjcf": "tests/test_scene.py (the exported MJCF)",
     "simulate": "tests/test_cli.py::test_simulate_writes_sensors_trajectory_and_verdict",
-    "retarget": "tests/test_pipeline_retarget.py (write_retarget, what 'retarget demo' calls)",
+    "retarget": "tests/test_retarget.py (write_retarget, what 'retarget demo' calls)",
     "optimize": "tests/test_cli.py::test_optimize_writes_its_files_and_takes_solver_options",
-    "sweep": "tests/test_pipeline_sweep.py::test_a_two_cell_grid_writes_the_table_...",
-    "demo": "tests/test_report_demo.py::test_every_artefact_is_written",
+    "sweep": "tests/test_sweep.py::test_a_two_cell_grid_writes_the_table_the_json_and_each_run",
+    "demo": "tests/test_demo.py::test_every_artefact_is_written",
 }
 
 

@@ -1,4 +1,7 @@
-"""The package's layout (issue 14): no import cycles among its modules; modules stay short.
+"""The package's layout (issue 14): no import cycles among its modules, no module over 500
+lines, at most 8 modules at the package's top level besides ``cli`` and ``errors``, and no
+subpackage importing one above it (config -> robot + motion -> problem -> report -> pipeline
+-> cli; optimize knows only config and errors).
 
 The import graph is read from the source with :mod:`ast`, not by importing: an edge
 ``a -> b`` is an import of ``b`` in a statement of ``a`` outside any function or class body
@@ -16,10 +19,18 @@ from pathlib import Path
 SRC = Path(__file__).resolve().parents[1] / "src"
 PACKAGE = "talos_sts"
 
-# Issue 14's target is 500 lines a module. The move into subpackages that gets there is not
-# done yet, so this asserts a ceiling today's code meets and only reports the longer ones.
-LINES_TARGET = 500
-LINES_CEILING = 900
+MAX_LINES = 500
+MAX_TOP_LEVEL = 8  # modules at the package's top level besides cli and errors
+#: Each subpackage and what it may import of talos_sts (besides itself and the top level).
+MAY_IMPORT = {
+    "optimize": set(),
+    "robot": set(),
+    "motion": {"robot"},
+    "problem": {"robot", "motion", "optimize"},
+    "report": {"robot", "motion", "problem", "optimize"},
+    "pipeline": {"robot", "motion", "problem", "optimize", "report"},
+    "cli": {"robot", "motion", "problem", "optimize", "report", "pipeline"},
+}
 
 
 def _modules() -> dict[str, Path]:
@@ -95,7 +106,7 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
 
 def test_the_graph_sees_the_imports():
     graph = import_graph()
-    assert "talos_sts.robot.kinematics" in graph["talos_sts.robot.scene"]
+    assert "talos_sts.robot.kinematics" in graph["talos_sts.robot.poses"]
     assert "talos_sts.optimize.base" in graph["talos_sts.optimize"]
 
 
@@ -109,14 +120,32 @@ def test_no_import_cycle_among_the_modules():
     assert cycle is None, "import cycle: " + " -> ".join(cycle or [])
 
 
-def test_modules_stay_under_the_ceiling_and_the_longer_ones_are_reported(capsys):
+def test_no_module_is_over_500_lines():
     lengths = {
         name: len(path.read_text(encoding="utf-8").splitlines())
         for name, path in _modules().items()
     }
-    long = {n: k for n, k in sorted(lengths.items()) if k > LINES_TARGET}
-    with capsys.disabled():
-        for name, k in long.items():
-            print(f"\n{name}: {k} lines (issue 14's target: {LINES_TARGET})", end="")
-    over = {n: k for n, k in long.items() if k > LINES_CEILING}
-    assert not over, f"modules over {LINES_CEILING} lines: {over}"
+    over = {n: k for n, k in sorted(lengths.items()) if k > MAX_LINES}
+    assert not over, f"modules over {MAX_LINES} lines: {over}"
+
+
+def test_at_most_8_modules_at_the_top_level_besides_cli_and_errors():
+    top = sorted(p.stem for p in (SRC / PACKAGE).glob("*.py") if p.stem not in ("cli", "errors"))
+    assert len(top) <= MAX_TOP_LEVEL, top
+
+
+def test_each_subpackage_has_a_docstring_and_imports_only_those_below_it():
+    bad = []
+    for name, targets in import_graph().items():
+        parts = name.split(".")
+        if len(parts) < 2 or parts[1] not in MAY_IMPORT:
+            continue
+        here = parts[1]
+        for t in targets:
+            there = t.split(".")[1] if t.count(".") else ""
+            if there in MAY_IMPORT and there != here and there not in MAY_IMPORT[here]:
+                bad.append(f"{name} -> {t}")
+    assert not bad, bad
+    for sub in MAY_IMPORT:
+        init = SRC / PACKAGE / sub / "__init__.py"
+        assert ast.get_docstring(ast.parse(init.read_text(encoding="utf-8"))), sub

@@ -17,7 +17,7 @@ from talos_sts.motion import (
     match_landmarks,
     read_motion,
 )
-from talos_sts.motion.angles import hip_joint_centre
+from talos_sts.motion.joint_angles import hip_joint_centre
 from talos_sts.motion.motive_csv import read_motive_csv, write_motive_csv
 
 # Line 1 as Motive 2.x writes it (one take, 3 frames exported at 120 Hz, millimetres).

@@ -18,14 +18,11 @@ from numpy.typing import NDArray
 from PIL import Image
 
 from talos_sts.errors import ConfigError, RenderError, TrajectoryError
-from talos_sts.report.render import (
-    INSTALL_HINT,
-    Camera,
-    FrameRenderer,
+from talos_sts.report.render import INSTALL_HINT, Camera, FrameRenderer, rendering_available
+from talos_sts.report.render_files import (
     frame_indices,
     render_filmstrip,
     render_pose_png,
-    rendering_available,
     write_mp4,
 )
 from talos_sts.robot.scene import TalosScene

@@ -18,6 +18,8 @@ from talos_sts.pipeline.sweep_grid import parse_grid, split_values
 from talos_sts.pipeline.sweep_ray import check_address
 from tests.test_golden import check_golden, output_keys
 
+pytestmark = pytest.mark.slow
+
 ray = pytest.importorskip("ray")
 
 # The tiniest useful cell: CMA-ES on 2 kernels, one generation of 4 (+ x0), short settle.

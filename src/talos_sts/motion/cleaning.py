@@ -18,7 +18,7 @@ from scipy.signal import butter, sosfiltfilt
 
 from talos_sts.errors import ConfigError, MotionFileError
 from talos_sts.motion.angles import AngleConfig
-from talos_sts.motion.landmarks import SIDES
+from talos_sts.motion.landmark_names import SIDES
 from talos_sts.motion.types import JointAngles, Motion, motion_file_error
 
 log = logging.getLogger(__name__)

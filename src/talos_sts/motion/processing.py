@@ -55,7 +55,6 @@ from types import MappingProxyType
 import numpy as np
 
 from talos_sts.errors import ConfigError, MotionFileError
-from talos_sts.motion.angles import SagittalAngles, compute_angles
 from talos_sts.motion.cleaning import (
     ProcessingConfig,
     _check_body_size,
@@ -66,6 +65,7 @@ from talos_sts.motion.cleaning import (
     lowpass,
     resample,
 )
+from talos_sts.motion.joint_angles import SagittalAngles, compute_angles
 from talos_sts.motion.landmarks import match_landmarks
 from talos_sts.motion.types import ANGLE_NAMES, JointAngles, Motion, motion_file_error
 

@@ -80,7 +80,6 @@ from talos_sts.pipeline.demo_summary import (
 )
 from talos_sts.pipeline.runs import (
     RunOutcome,
-    atomic_write_text,
     optimize_standup,
     versions,
     write_run,
@@ -374,9 +373,9 @@ def _build(
     }
     summary["files"]["table"] = FILES["table"]
     say("writing table.csv, summary.json and index.html")
-    atomic_write_text(out / FILES["table"], _table_csv(run_rows))
+    outputs.write_text(out / FILES["table"], _table_csv(run_rows))
     text = outputs.dumps_json(summary)
-    atomic_write_text(out / FILES["summary"], text)
+    outputs.write_text(out / FILES["summary"], text)
     summary = json.loads(text)  # exactly what summary.json holds (tuples as lists, ...)
     from talos_sts.report.report import write_report
 

@@ -40,6 +40,7 @@ def _renders(
         msg = "rendering was switched off by the caller (render=False)."
         return {"available": False, "message": msg, "errors": []}
     from talos_sts.report import render as rd
+    from talos_sts.report import render_files as rf
 
     ok, msg = rd.rendering_available()
     info: dict[str, Any] = {
@@ -56,7 +57,7 @@ def _renders(
     unassisted_q, _ = _with_start(scene, unassisted_qpos, t)
 
     def video(qpos: NDArray[np.float64], path: Path) -> object:
-        return rd.write_mp4(
+        return rf.write_mp4(
             scene.model,
             qpos,
             assisted_t,
@@ -72,21 +73,21 @@ def _renders(
         (
             "fig5_seated",
             "render: seated",
-            lambda p: rd.render_pose_png(
+            lambda p: rf.render_pose_png(
                 scene.model, scene.seated_qpos, p, *b.pose_size, camera=cam, shadows=b.shadows
             ),
         ),
         (
             "fig5_standing",
             "render: standing at the end of the assisted motion",
-            lambda p: rd.render_pose_png(
+            lambda p: rf.render_pose_png(
                 scene.model, assisted_q[-1], p, *b.pose_size, camera=cam, shadows=b.shadows
             ),
         ),
         (
             "filmstrip",
             "render: filmstrip",
-            lambda p: rd.render_filmstrip(
+            lambda p: rf.render_filmstrip(
                 scene.model,
                 assisted_q,
                 p,

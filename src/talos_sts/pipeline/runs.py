@@ -244,12 +244,6 @@ def run_optimization(
     return outcome
 
 
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write a file so that a reader sees the old or the new content, never half of it
-    (:func:`talos_sts.io.write_text`)."""
-    io.write_text(path, text)
-
-
 def versions() -> dict[str, str]:
     """Versions of the packages a result depends on, and Python's: for reproducing it."""
     out = {}

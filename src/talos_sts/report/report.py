@@ -31,7 +31,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from talos_sts.pipeline.runs import atomic_write_text
+from talos_sts import io
 
 DASH = "\u2014"
 
@@ -462,5 +462,5 @@ def write_report(out_dir: Path, summary: Mapping[str, Any]) -> Path:
     """Write ``out_dir/index.html`` from ``summary`` (see the module docstring); returns it."""
     out_dir = Path(out_dir)
     path = out_dir / "index.html"
-    atomic_write_text(path, build_html(out_dir, summary))
+    io.write_text(path, build_html(out_dir, summary))
     return path
