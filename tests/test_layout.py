@@ -149,3 +149,10 @@ def test_each_subpackage_has_a_docstring_and_imports_only_those_below_it():
     for sub in MAY_IMPORT:
         init = SRC / PACKAGE / sub / "__init__.py"
         assert ast.get_docstring(ast.parse(init.read_text(encoding="utf-8"))), sub
+
+
+def test_the_main_names_import_from_the_package():
+    import talos_sts
+
+    for name, module in talos_sts._API.items():
+        assert getattr(talos_sts, name).__module__.startswith(module.rsplit(".", 1)[0]), name

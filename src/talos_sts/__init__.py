@@ -1,7 +1,13 @@
-"""talos-sts: the pulling force that helps the TALOS humanoid stand up from a chair."""
+"""talos-sts: the pulling force that helps the TALOS humanoid stand up from a chair.
+
+The main names are importable from here (``from talos_sts import build_scene, minimize``);
+each is loaded from its subpackage on first use, so ``import talos_sts`` stays light (MuJoCo
+and numpy load only with the names that need them). See the README's "Layout".
+"""
 
 from __future__ import annotations
 
+import importlib
 import logging
 import os
 import sys
@@ -18,3 +24,43 @@ if sys.platform.startswith("linux"):
 __version__ = "0.1.0"
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
+
+#: Public name -> the module that defines it (loaded on first access, PEP 562).
+_API: dict[str, str] = {
+    "SceneConfig": "talos_sts.robot.scene",
+    "TalosScene": "talos_sts.robot.scene",
+    "build_scene": "talos_sts.robot.scene_build",
+    "Simulator": "talos_sts.robot.sim",
+    "judge": "talos_sts.robot.verdict",
+    "torque_usage": "talos_sts.robot.torques",
+    "summarize_pull": "talos_sts.robot.helper",
+    "HelperConfig": "talos_sts.robot.helper",
+    "StandUpConfig": "talos_sts.problem.standup",
+    "StandUpProblem": "talos_sts.problem.standup",
+    "ForceProfile": "talos_sts.problem.trajectory",
+    "JointTrajectory": "talos_sts.problem.trajectory",
+    "builtin_standup": "talos_sts.problem.trajectory",
+    "SOLVERS": "talos_sts.optimize",
+    "minimize": "talos_sts.optimize",
+    "read_motion": "talos_sts.motion",
+    "retarget_file": "talos_sts.pipeline.retarget",
+    "demo_trajectory": "talos_sts.pipeline.retarget",
+    "check_robustness": "talos_sts.pipeline.robustness",
+    "pull_directions": "talos_sts.pipeline.runs",
+    "run_optimization": "talos_sts.pipeline.runs",
+    "run_demo": "talos_sts.pipeline.demo",
+}
+
+__all__ = ["__version__", *sorted(_API)]
+
+
+def __getattr__(name: str) -> object:
+    if name in _API:
+        value = getattr(importlib.import_module(_API[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'talos_sts' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_API})

@@ -74,13 +74,16 @@ class RunOutcome:
         return self.problem.hand_force(self.result.x[None])[0]
 
     def peak_force(self) -> tuple[float, float]:
-        f = self.force
-        return float(f[:, 0].max()), float(f[:, 1].max())
+        """Peak pull per hand [N] (the helper's summary: :meth:`pull_summary`)."""
+        return self.pull_summary().peak_N
 
     def peak_time(self) -> float:
-        return float(self.problem.time[int(np.argmax(self.force[:, 0]))])
+        """When the left hand's pull peaks [s] (the helper's summary: :meth:`pull_summary`)."""
+        return self.pull_summary().peak_time_s[0]
 
     def impulse(self) -> tuple[float, float]:
+        # Not PullSummary.impulse_Ns: that one steps by the median of the times' differences,
+        # equal to the timestep only to rounding; result.json's "impulse_Ns" keeps its digits.
         dt = self.problem.scene.model.opt.timestep
         f = self.force
         return float(f[:, 0].sum() * dt), float(f[:, 1].sum() * dt)
