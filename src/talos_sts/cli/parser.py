@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
 from talos_sts import __version__
 
@@ -56,11 +57,23 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"talos-sts {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
+    _add_model_info(sub)
+    _add_simulate(sub)
+    _add_retarget(sub)
+    _add_optimize(sub)
+    _add_sweep(sub)
+    _add_demo(sub)
+    return parser
+
+
+def _add_model_info(sub: Any) -> None:
     p = sub.add_parser("model-info", help="the model's mass, joints, limits, head heights")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.add_argument("--export-mjcf", type=Path, metavar="DIR", help="write the scene as MJCF")
     _common(p)
 
+
+def _add_simulate(sub: Any) -> None:
     p = sub.add_parser("simulate", help="one rollout: sensors (CSV + NPZ) and the verdict (JSON)")
     p.add_argument(
         "--trajectory",
@@ -74,6 +87,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True, help="output folder")
     _common(p)
 
+
+def _add_retarget(sub: Any) -> None:
     p = sub.add_parser("retarget", help="a human sit-to-stand recording -> TALOS joint targets")
     p.add_argument("file", help="motion file (Motive CSV, C3D, TRC, BVH, angles CSV) or 'demo'")
     p.add_argument(
@@ -86,6 +101,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True, help="output folder")
     _common(p)
 
+
+def _add_optimize(sub: Any) -> None:
     p = sub.add_parser(
         "optimize",
         help="optimise the pull's RBF weights (SLSQP, GA or CMA-ES)",
@@ -129,6 +146,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True, help="output folder")
     _common(p)
 
+
+def _add_sweep(sub: Any) -> None:
     p = sub.add_parser(
         "sweep",
         help="one optimisation per cell of a grid of settings, as Ray tasks (local or a cluster)",
@@ -175,10 +194,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True, help="sweep folder")
     _common(p)
 
+
+def _add_demo(sub: Any) -> None:
     p = sub.add_parser("demo", help="the paper end to end: retarget, optimise x4, figures, report")
     p.add_argument("--out", type=Path, default=Path("results/demo"), help="output folder")
     p.add_argument("--quick", action="store_true", help="small budgets (under 2 minutes)")
     p.add_argument("--seed", type=int, default=0, help="random seed of the GA and CMA-ES runs")
     p.add_argument("--no-render", action="store_true", help="skip the renders and videos (faster)")
     _common(p)
-    return parser
