@@ -92,7 +92,12 @@ from talos_sts.robot.sim import Simulator
 from talos_sts.robot.verdict import judge
 
 if TYPE_CHECKING:
-    pass
+    from numpy.typing import NDArray
+
+    from talos_sts.motion.types import JointAngles
+    from talos_sts.problem.trajectory import JointTrajectory
+    from talos_sts.robot.scene import TalosScene
+    from talos_sts.robot.sim import RolloutResult
 
 log = logging.getLogger(__name__)
 
@@ -196,13 +201,6 @@ def _build(
     """Build every file in ``out``. When the runs stop early (Ctrl-C, an error) after one
     finished, the rest is built from the finished runs, the reason is put in ``pending`` (to be
     raised once the files are written) and ``summary["incomplete"]`` says what is missing."""
-    from talos_sts.report.plots import (
-        plot_angles,
-        plot_convergence,
-        plot_force_profiles,
-        plot_pull_components,
-    )
-
     pending = [] if pending is None else pending
     incomplete: list[str] = []
 
@@ -222,25 +220,7 @@ def _build(
         return problems[m]
 
     try:
-        say("baseline: following the demonstration with no pull")
-        p0 = problem_for(b.runs[0].m)
-        zero = np.zeros((1, p0.dim))
-        base_roll = p0.simulate(zero)
-        base_verdict = judge(scene, base_roll, p0.sim)[0]
-        base_fun, base_terms = total_cost(p0.terms_of(zero, base_roll), p0.config.k)
-        names = p0.config.k.labels()
-        baseline = {
-            "stood": base_verdict.stood,
-            "reasons": list(base_verdict.reasons),
-            "fun": outputs.json_float(base_fun[0]),
-            "terms": {n: outputs.json_float(v) for n, v in zip(names, base_terms[0], strict=True)},
-            "verdict": _verdict_dict(base_verdict),
-        }
-        say(
-            "baseline: "
-            + ("stood up" if base_verdict.stood else "did not stand up: ")
-            + "; ".join(base_verdict.reasons)
-        )
+        base_roll, baseline = _baseline(scene, problem_for(b.runs[0].m), say)
 
         outcomes: dict[str, RunOutcome] = {}
         run_rows: list[dict[str, Any]] = []
@@ -290,39 +270,7 @@ def _build(
         best = min(stood, key=lambda r: math.inf if r["fun"] is None else r["fun"])
         best_out = outcomes[best["name"]]
 
-        say("figures: convergence, force profiles, joint angles")
-        files: dict[str, str] = {}
-        plot_convergence(
-            {r["label"]: outcomes[r["name"]].result for r in run_rows}, out / FILES["fig3"]
-        )
-        files["fig3"] = FILES["fig3"]
-        plot_force_profiles(
-            {
-                r["label"]: (outcomes[r["name"]].problem.time, outcomes[r["name"]].force[:, 0])
-                for r in run_rows
-            },
-            out / FILES["fig4"],
-            capacity_N=scene.config.helper.capacity_per_hand_N,
-        )
-        files["fig4"] = FILES["fig4"]
-        plot_pull_components(
-            best_out.problem.time,
-            best_out.force_world,
-            out / FILES["pull_components"],
-            capacity_N=scene.config.helper.capacity_per_hand_N,
-            title=f"({best['label']})",
-        )
-        files["pull_components"] = FILES["pull_components"]
-        t = best_out.rollout.time
-        series: dict[str, Mapping[str, Any]] = {}
-        if human is not None:
-            series["human demonstration"] = human_angles_at(human, trajectory, t)
-        series["TALOS target"] = talos_sagittal_angles(scene, best_out.problem.targets)
-        series[f"TALOS tracked ({best['label']})"] = talos_sagittal_angles(
-            scene, best_out.rollout.qpos[0][:, scene.joint_qpos_adr]
-        )
-        plot_angles(t, series, out / FILES["angles"])
-        files["angles"] = FILES["angles"]
+        files, t = _figures(out, scene, outcomes, run_rows, best, human, trajectory, say)
 
         rendering = _renders(scene, b, render, best_out, base_roll.qpos[0], t, out, files, say)
         if pending:
@@ -381,3 +329,84 @@ def _build(
 
     write_report(out, summary)
     return summary
+
+
+def _baseline(
+    scene: TalosScene, p0: StandUpProblem, say: ProgressFn
+) -> tuple[RolloutResult, dict[str, Any]]:
+    """The demonstration followed with no pull: its rollout and its ``summary.json`` entry."""
+    say("baseline: following the demonstration with no pull")
+    zero = np.zeros((1, p0.dim))
+    base_roll = p0.simulate(zero)
+    base_verdict = judge(scene, base_roll, p0.sim)[0]
+    base_fun, base_terms = total_cost(p0.terms_of(zero, base_roll), p0.config.k)
+    names = p0.config.k.labels()
+    baseline = {
+        "stood": base_verdict.stood,
+        "reasons": list(base_verdict.reasons),
+        "fun": outputs.json_float(base_fun[0]),
+        "terms": {n: outputs.json_float(v) for n, v in zip(names, base_terms[0], strict=True)},
+        "verdict": _verdict_dict(base_verdict),
+    }
+    say(
+        "baseline: "
+        + ("stood up" if base_verdict.stood else "did not stand up: ")
+        + "; ".join(base_verdict.reasons)
+    )
+    return base_roll, baseline
+
+
+def _figures(
+    out: Path,
+    scene: TalosScene,
+    outcomes: dict[str, RunOutcome],
+    run_rows: list[dict[str, Any]],
+    best: dict[str, Any],
+    human: JointAngles | None,
+    trajectory: JointTrajectory,
+    say: ProgressFn,
+) -> tuple[dict[str, str], NDArray[np.float64]]:
+    """Figs. 3 and 4, the best pull's components and the joint angles; the files written and
+    the best rollout's times."""
+    from talos_sts.report.plots import (
+        plot_angles,
+        plot_convergence,
+        plot_force_profiles,
+        plot_pull_components,
+    )
+
+    say("figures: convergence, force profiles, joint angles")
+    best_out = outcomes[best["name"]]
+    files: dict[str, str] = {}
+    plot_convergence(
+        {r["label"]: outcomes[r["name"]].result for r in run_rows}, out / FILES["fig3"]
+    )
+    files["fig3"] = FILES["fig3"]
+    plot_force_profiles(
+        {
+            r["label"]: (outcomes[r["name"]].problem.time, outcomes[r["name"]].force[:, 0])
+            for r in run_rows
+        },
+        out / FILES["fig4"],
+        capacity_N=scene.config.helper.capacity_per_hand_N,
+    )
+    files["fig4"] = FILES["fig4"]
+    plot_pull_components(
+        best_out.problem.time,
+        best_out.force_world,
+        out / FILES["pull_components"],
+        capacity_N=scene.config.helper.capacity_per_hand_N,
+        title=f"({best['label']})",
+    )
+    files["pull_components"] = FILES["pull_components"]
+    t = best_out.rollout.time
+    series: dict[str, Mapping[str, Any]] = {}
+    if human is not None:
+        series["human demonstration"] = human_angles_at(human, trajectory, t)
+    series["TALOS target"] = talos_sagittal_angles(scene, best_out.problem.targets)
+    series[f"TALOS tracked ({best['label']})"] = talos_sagittal_angles(
+        scene, best_out.rollout.qpos[0][:, scene.joint_qpos_adr]
+    )
+    plot_angles(t, series, out / FILES["angles"])
+    files["angles"] = FILES["angles"]
+    return files, t

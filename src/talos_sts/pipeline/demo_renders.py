@@ -5,7 +5,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -17,9 +17,6 @@ from talos_sts.pipeline.runs import (
     RunOutcome,
 )
 from talos_sts.robot.scene import TalosScene
-
-if TYPE_CHECKING:
-    pass
 
 log = logging.getLogger(__name__)
 

@@ -9,7 +9,7 @@ import math
 import platform
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -33,10 +33,6 @@ from talos_sts.pipeline.runs import (
 from talos_sts.robot.scene import TalosScene
 from talos_sts.robot.torques import saturated_dicts, summary_line
 from talos_sts.robot.verdict import StandVerdict
-
-if TYPE_CHECKING:
-    pass
-
 
 # -- helpers ----------------------------------------------------------------------------------
 
