@@ -152,7 +152,12 @@ def test_each_subpackage_has_a_docstring_and_imports_only_those_below_it():
 
 
 def test_the_main_names_import_from_the_package():
+    import importlib
+
     import talos_sts
 
     for name, module in talos_sts._API.items():
-        assert getattr(talos_sts, name).__module__.startswith(module.rsplit(".", 1)[0]), name
+        assert getattr(talos_sts, name) is getattr(importlib.import_module(module), name), name
+    assert set(talos_sts._API) <= set(dir(talos_sts)) and set(talos_sts.__all__) >= set(
+        talos_sts._API
+    )

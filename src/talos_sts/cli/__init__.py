@@ -21,8 +21,9 @@ Ctrl-C while they load is an ordinary interruption, not a traceback.
 
 The parser is :mod:`.parser`; the commands, one module per group (:mod:`.robot`: model-info and
 simulate; :mod:`.runs`: retarget, optimize, sweep and demo), each check the output folder, read
-the settings (:mod:`talos_sts.pipeline.settings`), call one pipeline function and print its
-summary. The command line may import everything; nothing imports it.
+the settings (:mod:`talos_sts.pipeline.settings`), call one pipeline function (retarget: the
+retargeting, then its writer) and print its summary. The command line may import everything;
+nothing imports it.
 """
 
 from __future__ import annotations
