@@ -9,10 +9,11 @@ import mujoco.rollout
 import numpy as np
 import pytest
 
-from talos_sts.balance import BalanceConfig
 from talos_sts.errors import ConfigError
-from talos_sts.scene import SceneConfig, TalosScene, build_scene
-from talos_sts.sim import HELPER_CTRL_SPEC, Simulator
+from talos_sts.robot.balance import BalanceConfig
+from talos_sts.robot.scene import SceneConfig, TalosScene
+from talos_sts.robot.scene_build import build_scene
+from talos_sts.robot.sim import HELPER_CTRL_SPEC, Simulator
 
 ON = BalanceConfig(mode="com")
 OFF = BalanceConfig(mode="off")
@@ -49,9 +50,7 @@ def _pushed(scene: TalosScene, sim: Simulator, steps: int, push: float) -> np.nd
     return np.asarray(com - feet)
 
 
-def test_the_controller_is_on_by_default_and_off_is_the_papers_open_loop(
-    scene, sim, open_loop
-):
+def test_the_controller_is_on_by_default_and_off_is_the_papers_open_loop(scene, sim, open_loop):
     assert scene.config.balance.mode == "com" and sim.balance is not None
     scene = open_loop
     steps = 120
@@ -89,9 +88,7 @@ def test_batched_balanced_rollouts_equal_the_serial_reference(balanced):
     np.testing.assert_allclose(batched.qpos, serial.qpos, rtol=0, atol=1e-9)
 
 
-def test_the_controller_shrinks_the_centre_of_mass_excursion_after_a_push(
-    sim, balanced, open_loop
-):
+def test_the_controller_shrinks_the_centre_of_mass_excursion_after_a_push(sim, balanced, open_loop):
     steps = 750  # 1.5 s
     with_balance = _pushed(balanced, sim, steps, 30.0)
     with Simulator(open_loop) as off:
@@ -171,7 +168,7 @@ def test_the_strongest_allowed_gains_fail_as_a_verdict_not_a_crash(scene):
         hip_deadband_m=0.0,
     )
     strong = dataclasses.replace(scene, config=dataclasses.replace(scene.config, balance=hot))
-    from talos_sts.verdict import judge
+    from talos_sts.robot.verdict import judge
 
     steps = 200
     with Simulator(strong) as sim:

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from talos_sts.cli import build_parser, main
+from tests.test_golden import check_golden, key_paths, output_keys
 
 
 def test_every_subcommand_has_help_that_names_its_options(
@@ -43,6 +44,7 @@ def test_model_info_json_reports_the_real_talos(capsys: pytest.CaptureFixture[st
     assert info["n_actuated_joints"] == 32
     assert 85 < info["total_mass_kg"] < 95
     assert info["timestep_s"] == 0.002
+    check_golden("model-info", {"files": [], "json": {"stdout": key_paths(info)}})
 
 
 def test_scene_overrides_reach_the_model(capsys: pytest.CaptureFixture[str]) -> None:
@@ -66,6 +68,7 @@ def test_simulate_writes_sensors_trajectory_and_verdict(tmp_path: Path) -> None:
     assert npz["joint_torques"].shape == (npz["time"].size - 1, 32)
     header = (out / "sensors.csv").read_text().split("\n", 1)[0].split(",")
     assert header[0] == "time" and "head_pos_2" in header
+    check_golden("simulate", output_keys(out))
 
 
 def test_optimize_writes_its_files_and_takes_solver_options(tmp_path: Path) -> None:
@@ -94,6 +97,7 @@ def test_optimize_writes_its_files_and_takes_solver_options(tmp_path: Path) -> N
     npz = np.load(out / "sensors.npz")
     assert npz["hand_force"].shape == (npz["time"].size, 2)
     assert npz["pull_left_dir"].shape == npz["hand_force_world"][:, 0].shape
+    check_golden("optimize", output_keys(out))
 
 
 @pytest.mark.parametrize(
@@ -207,9 +211,10 @@ def test_the_help_examples_parse_and_their_settings_are_valid(
 ) -> None:
     import shlex
 
-    from talos_sts.cli import EPILOG, _configs
+    from talos_sts.cli import EPILOG
     from talos_sts.config import from_dict
-    from talos_sts.standup import StandUpConfig
+    from talos_sts.pipeline.settings import command_configs
+    from talos_sts.problem.standup import StandUpConfig
 
     with pytest.raises(SystemExit):
         main(["optimize", "--help"])
@@ -218,7 +223,7 @@ def test_the_help_examples_parse_and_their_settings_are_valid(
     assert len(examples) >= 10
     for example in examples:
         args = build_parser().parse_args(shlex.split(example)[1:])
-        _, problem, _ = _configs(args, solver_section=args.command == "optimize")
+        _, problem, _ = command_configs(args, solver_section=args.command == "optimize")
         from_dict(StandUpConfig, problem)
 
 
@@ -279,12 +284,12 @@ def test_an_unusable_out_is_a_clear_error_before_any_work(
     argv: list[str],
     kind: str,
 ) -> None:
-    import talos_sts.scene
+    import talos_sts.robot.scene_build
 
     def no_work(*a: object, **k: object) -> None:
         raise AssertionError("work started before the output folder was checked")
 
-    monkeypatch.setattr(talos_sts.scene, "build_scene", no_work)
+    monkeypatch.setattr(talos_sts.robot.scene_build, "build_scene", no_work)
     out = _unusable_out(tmp_path, kind)
     flag = [] if argv[0] == "model-info" else ["--out"]
     try:
@@ -354,12 +359,12 @@ def test_importing_the_cli_does_not_load_mujoco() -> None:
 def test_a_stopped_robustness_check_still_writes_the_result(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, failure: BaseException, code: int
 ) -> None:
-    import talos_sts.runs
+    import talos_sts.pipeline.runs
 
     def stop(*a: object, **k: object) -> None:
         raise failure
 
-    monkeypatch.setattr(talos_sts.runs, "check_robustness", stop)
+    monkeypatch.setattr(talos_sts.pipeline.runs, "check_robustness", stop)
     out = tmp_path / "ga"
     (out / "notes.txt").parent.mkdir()
     (out / "notes.txt").write_text("mine")

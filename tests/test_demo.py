@@ -16,17 +16,20 @@ from typing import Any
 import numpy as np
 import pytest
 
-from talos_sts.demo import (
+from talos_sts.pipeline.demo import run_demo
+from talos_sts.pipeline.demo_plan import (
     FILES,
     DemoBudget,
     load_demo_trajectory,
-    run_demo,
     talos_sagittal_angles,
 )
-from talos_sts.render import rendering_available
-from talos_sts.sagittal import SAGITTAL_ANGLES, talos_targets_from_sagittal
-from talos_sts.scene import TalosScene
+from talos_sts.report.render import rendering_available
+from talos_sts.robot.sagittal import SAGITTAL_ANGLES, talos_targets_from_sagittal
+from talos_sts.robot.scene import TalosScene
+from tests.test_golden import check_golden, output_keys
 from tests.test_report import check_report_numbers, linked_files
+
+pytestmark = pytest.mark.slow
 
 RUN_NAMES = ["slsqp_m6", "ga_m6", "slsqp_m20", "cmaes_m6"]
 RUN_FILES = ["result.json", "force_profile.csv", "trajectory.csv", "sensors.npz", "convergence.png"]
@@ -63,6 +66,8 @@ def test_every_artefact_is_written(demo: tuple[Path, dict[str, Any], list[str]])
         assert run_json["rbf"]["m"] == (20 if name == "slsqp_m20" else 6)
     assert json.loads((out / "summary.json").read_text()) == summary
     assert _siblings(out) == []  # no temporary or old folder left behind
+    renders = [] if rendering_available()[0] else [Path(FILES[k]).name for k in RENDERS]
+    check_golden("demo", output_keys(out, ignore=renders))
 
 
 def test_summary_holds_the_runs_the_baseline_and_provenance(
@@ -256,7 +261,9 @@ def test_load_demo_trajectory_gives_the_synthetic_human_demonstration(scene: Tal
 def test_load_demo_trajectory_falls_back_without_retargeting(
     scene: TalosScene, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    monkeypatch.setitem(sys.modules, "talos_sts.retarget", None)  # import raises ImportError
+    monkeypatch.setitem(
+        sys.modules, "talos_sts.pipeline.retarget", None
+    )  # import raises ImportError
     traj, human, note = load_demo_trajectory(scene)
     assert human is None
     assert traj.source == "builtin stand-up"

@@ -7,15 +7,16 @@ import dataclasses
 import numpy as np
 import pytest
 
-from talos_sts.balance import BalanceConfig
 from talos_sts.config import from_dict, parse_overrides
-from talos_sts.costs import total_cost
-from talos_sts.early_stop import EarlyStop
 from talos_sts.errors import ConfigError, TrajectoryError
-from talos_sts.scene import TalosScene
-from talos_sts.sim import Simulator, perturbed_model, seated_start_qpos
-from talos_sts.standup import StandUpConfig, StandUpProblem
-from talos_sts.trajectory import builtin_standup
+from talos_sts.problem.costs import total_cost
+from talos_sts.problem.standup import StandUpConfig, StandUpProblem
+from talos_sts.problem.trajectory import builtin_standup
+from talos_sts.robot.balance import BalanceConfig
+from talos_sts.robot.early_stop import EarlyStop
+from talos_sts.robot.scene import TalosScene
+from talos_sts.robot.sim import Simulator
+from talos_sts.robot.worlds import perturbed_model, seated_start_qpos
 
 STEPS = 250  # 0.5 s at the default 2 ms
 

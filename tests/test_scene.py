@@ -6,14 +6,10 @@ import numpy as np
 import pytest
 
 from talos_sts.errors import ConfigError
-from talos_sts.scene import (
-    FINGER_JOINT_SUFFIXES,
-    SceneConfig,
-    build_scene,
-    scene_summary,
-    talos_data_dir,
-)
-from talos_sts.sim import Simulator
+from talos_sts.robot.scene import FINGER_JOINT_SUFFIXES, SceneConfig, scene_summary, talos_data_dir
+from talos_sts.robot.scene_build import build_scene
+from talos_sts.robot.sim import Simulator
+from tests.test_golden import check_golden, output_keys
 
 
 def _urdf(variant):
@@ -146,6 +142,7 @@ def test_exported_default_scene_loads_with_v2_limits_keyframes_and_urdf_joint_na
     scene, tmp_path
 ):
     path = scene.export_mjcf(tmp_path)
+    check_golden("model-info-mjcf", output_keys(tmp_path))
     m = mujoco.MjModel.from_xml_path(str(path))
     assert {m.key(i).name for i in range(m.nkey)} == {"seated", "standing"}
     assert not re.search(r'file="/', path.read_text()), "mesh paths must be relative"

@@ -1,0 +1,308 @@
+"""Human sit-to-stand angles -> TALOS joint targets, with a kinematic feasibility report.
+
+Pipeline: read a recording (``talos_sts.motion``), extract and process the six sagittal angles,
+map them with :func:`talos_sts.robot.sagittal.talos_targets_from_sagittal` (offsets so that a human
+standing upright maps to TALOS standing balanced), clip to the URDF's ranges and report every
+clipped sample. Then, by ``RetargetConfig.method``:
+
+* ``"ik"`` (default): the mapped angles are the posture goal of a whole-body IK
+  (:mod:`.ik`) that keeps the feet fixed, the pelvis on the seat until seat-off and the
+  centre of mass over the feet from seat-off on (``com_margin_m`` inside the soles); the arms
+  are aimed at the helper inside the IK. Measured: 3-4 s per recording, CoM margin >= 30 mm
+  from seat-off on the bundled demo and the real OpenCap recording.
+* ``"angles"``: the mapped angles as they are, arms then aimed at the helper
+  (:func:`~talos_sts.problem.trajectory.held_by_helper`); the human's style exactly, TALOS's
+  balance not checked (CoM margin from seat-off 16 mm on the demo, 25 mm on the real recording).
+
+``feasibility.json`` adds the CoM margin, quasi-static torques and departure from the human
+(:mod:`talos_sts.pipeline.feasibility`) to the kinematic checks. Defaults, documented:
+
+* ``time_scale = 1.5``: TALOS (90 kg, torso pitch limited to 78 N m) cannot follow a brisk 1.7 s
+  human rise; 1.5 times slower it can, with help.
+* ``max_shoulder_deg = 25`` (forearm pull only; with the helper the arms are aimed at the
+  helper): TALOS v1 arms weigh 9.5 kg each, and with them raised forward gravity alone needs
+  the torso pitch's whole 78 N m; shoulder flexion above this is clipped (reported).
+* ``blend_s = 0.5``: the targets blend (minimum jerk) from TALOS's seated pose into the
+  demonstration's first frame, since a human's seated angles are not TALOS's.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from talos_sts.config import check_fields
+from talos_sts.errors import ConfigError
+from talos_sts.io import dumps_json
+from talos_sts.motion import read_motion
+from talos_sts.motion.cleaning import ProcessingConfig
+from talos_sts.motion.processing import ProcessedDemo, process
+from talos_sts.motion.synthetic import demo_path
+from talos_sts.motion.types import JointAngles
+from talos_sts.pipeline.ik import seat_off_index
+from talos_sts.problem.trajectory import JointTrajectory, held_by_helper
+from talos_sts.robot.helper import smoothstep5
+from talos_sts.robot.kinematics import SOLE_HALF_LENGTH, com_ahead_of_soles
+from talos_sts.robot.sagittal import (
+    SAGITTAL_ANGLES,
+    sagittal_from_talos_targets,
+    talos_targets_from_sagittal,
+)
+from talos_sts.robot.scene import TalosScene
+
+RETARGET_METHODS = ("ik", "angles")
+
+
+@dataclass(frozen=True)
+class RetargetConfig:
+    time_scale: float = 1.5
+    max_shoulder_deg: float = 25.0
+    blend_s: float = 0.5
+    dt: float = 0.01  # [s] of the target samples
+    # "ik": whole-body IK (talos_sts.pipeline.ik) that keeps the CoM over the feet from seat-off on,
+    # toward the human's angles; "angles": the human's angles mapped straight onto the joints.
+    method: str = "ik"
+    # [m] the IK keeps the CoM this far inside the soles' front and back edges from seat-off.
+    com_margin_m: float = 0.03
+    # Seat-off as a fraction of the human's rise; None: where the human's hip flexion peaks.
+    seat_off_fraction: float | None = None
+
+    def __post_init__(self) -> None:
+        check_fields(self)  # finite and within talos_sts.config.RANGES["RetargetConfig"]
+        if self.method not in RETARGET_METHODS:
+            raise ConfigError(
+                f"RetargetConfig.method {self.method!r} is unknown; choose "
+                f"{', '.join(RETARGET_METHODS)}"
+            )
+
+
+@dataclass
+class Retargeted:
+    human: JointAngles  # processed human angles [rad], time from 0
+    trajectory: JointTrajectory  # TALOS targets [rad], time from 0 (blend first)
+    feasibility: dict[str, Any] = field(default_factory=dict)
+    synthetic: bool = False
+    # method "ik": the IK's own qpos (T, nq) of the scene's model, free base included
+    qpos: NDArray[np.float64] | None = None
+
+
+def human_seat_off_s(
+    t_h: NDArray[np.float64], hip: NDArray[np.float64], cfg: RetargetConfig
+) -> float:
+    """Seat-off [s] on the (scaled) human time base ``t_h``: ``cfg.seat_off_fraction`` of the
+    rise, or where the human's hip flexion peaks."""
+    if cfg.seat_off_fraction is not None:
+        return float(t_h[0] + cfg.seat_off_fraction * (t_h[-1] - t_h[0]))
+    return float(t_h[seat_off_index(hip)])
+
+
+def retarget_angles(
+    angles: JointAngles, scene: TalosScene, config: RetargetConfig | None = None, source: str = ""
+) -> Retargeted:
+    """The human's angles -> TALOS joint targets by ``config.method`` (see the module doc and
+    :mod:`talos_sts.pipeline.ik`), with the feasibility report.
+
+    Raises:
+        RetargetError: method "ik" and TALOS cannot follow the recording with its CoM over
+            its feet (the message names the time, the CoM's distance and the joints at limits).
+    """
+    cfg = config or RetargetConfig()
+    started = time.perf_counter()
+    t_h = (angles.time - angles.time[0]) * cfg.time_scale
+    human = {n: np.asarray(getattr(angles, n), dtype=float) for n in SAGITTAL_ANGLES}
+    shoulder_cap = math.radians(cfg.max_shoulder_deg)
+    n_shoulder = int(np.sum(human["shoulder"] > shoulder_cap))
+    human["shoulder"] = np.minimum(human["shoulder"], shoulder_cap)
+    t = np.arange(0.0, cfg.blend_s + t_h[-1] + cfg.dt / 2, cfg.dt)
+    tm = np.clip(t - cfg.blend_s, 0.0, None)
+    sampled = {n: np.interp(tm, t_h, v) for n, v in human.items()}
+    targets = talos_targets_from_sagittal(**sampled, ankle_offset=scene.standing_ankle_offset)
+    names = tuple(targets)
+    cols = [scene.joint_index(n) for n in names]
+    values = np.column_stack([targets[n] for n in names])
+    seated = scene.targets_of(scene.seated_qpos)[cols]
+    if cfg.blend_s > 0:
+        s = smoothstep5(t / cfg.blend_s)[:, None]
+        values = np.where(t[:, None] < cfg.blend_s, seated * (1 - s) + values * s, values)
+    lo, hi = scene.joint_ranges[cols].T
+    clipped = {
+        n: int(np.sum((values[:, j] < lo[j] - 1e-9) | (values[:, j] > hi[j] + 1e-9)))
+        for j, n in enumerate(names)
+    }
+    values = np.clip(values, lo, hi)
+    seat_off_s = cfg.blend_s + human_seat_off_s(t_h, human["hip"], cfg)
+    label = source or "retargeted demonstration"
+    ik_report: dict[str, Any] | None = None
+    qpos = None
+    if cfg.method == "ik":
+        from talos_sts.pipeline.ik import solve_motion
+
+        ik = solve_motion(scene, t, values, names, seat_off_s, cfg.com_margin_m)
+        traj = JointTrajectory(t, names, np.clip(ik.values[:, cols], lo, hi), source=label)
+        qpos = ik.qpos
+        ik_report = ik.report()
+    else:
+        traj = held_by_helper(scene, JointTrajectory(t, names, values, source=label))
+    feas = feasibility(scene, traj)
+    feas["clipped_samples"] = {k: v for k, v in clipped.items() if v}
+    feas["shoulder_flexion_clipped_samples"] = n_shoulder
+    feas["arms"] = (
+        "held by the helper: shoulders aimed at the helper's shoulders, elbows at "
+        f"{scene.config.seated_elbow_flexion_deg:g} deg (the recording's arm angles are not used)"
+        if scene.has_helper
+        else "the recording's shoulder and elbow angles"
+    )
+    feas["config"] = asdict(cfg)
+    feas["method"] = cfg.method
+    feas.update(balance_report(scene, traj, angles.with_time(t_h), seat_off_s, cfg))
+    if ik_report is not None:
+        feas["ik"] = ik_report
+        feas["feet_flat"] = (
+            "held flat and fixed at their seated place by the IK (largest sole displacement "
+            f"{ik_report['max_sole_displacement_m'] * 1000:.2f} mm)"
+        )
+    feas["retarget_time_s"] = time.perf_counter() - started
+    return Retargeted(angles.with_time(t_h), traj, feas, qpos=qpos)
+
+
+def balance_report(
+    scene: TalosScene,
+    traj: JointTrajectory,
+    human: JointAngles,
+    seat_off_s: float,
+    cfg: RetargetConfig,
+) -> dict[str, Any]:
+    """The CoM margin, quasi-static torques and departure from the human of ``traj`` (see
+    :mod:`talos_sts.pipeline.feasibility`)."""
+    from talos_sts.pipeline import feasibility as fz
+
+    qpos = fz._qpos_rows(scene, traj)
+    return {
+        "com_margin": fz.com_margin(scene, traj, seat_off_s, qpos),
+        "quasi_static_torques": fz.quasi_static_torques(scene, traj, seat_off_s, qpos),
+        "departure_from_human": fz.departure_from_human(
+            traj, human, cfg.blend_s, scene.standing_ankle_offset
+        ),
+    }
+
+
+def feasibility(scene: TalosScene, traj: JointTrajectory, n: int = 60) -> dict[str, Any]:
+    """Kinematic checks along the targets with the feet held flat on the floor: the pelvis's
+    height at the start against the seat, and the centre of mass's path relative to the feet."""
+    m = scene.model
+    d = mujoco.MjData(m)
+    idx = np.linspace(0, traj.time.size - 1, n).round().astype(int)
+    com_ahead, pelvis_z = [], []
+    for k in idx:
+        targets = dict(zip(traj.joint_names, traj.values[k], strict=True))
+        com_ahead.append(com_ahead_of_soles(m, targets, d))
+        pelvis_z.append(float(d.xpos[m.body("base_link").id][2]))
+    seated_z = float(scene.seated_qpos[2])
+    return {
+        "feet_flat": "held flat by construction (the base pitch follows the legs)",
+        "pelvis_start_height_m": pelvis_z[0],
+        "pelvis_seated_height_m": seated_z,
+        "pelvis_starts_on_seat": abs(pelvis_z[0] - seated_z) < 0.03,
+        "com_ahead_of_feet_m": {"time_s": traj.time[idx].tolist(), "value": com_ahead},
+        "com_over_feet_at_end": abs(com_ahead[-1]) < SOLE_HALF_LENGTH,
+        "com_reaches_feet": bool(max(com_ahead) > -SOLE_HALF_LENGTH),
+    }
+
+
+def retarget_file(
+    spec: str | Path,
+    scene: TalosScene,
+    *,
+    fmt: str = "auto",
+    markers: Path | None = None,
+    cycle: int = 0,
+    config: RetargetConfig | None = None,
+) -> Retargeted:
+    """Read, process and retarget a recording; ``spec == "demo"`` is the bundled demonstration."""
+    synthetic = str(spec) == "demo"
+    path = demo_path() if synthetic else Path(spec)
+    data = read_motion(path, fmt)
+    pcfg = ProcessingConfig(cycle=cycle)
+    if markers is not None:
+        from talos_sts.motion.angles import AngleConfig
+        from talos_sts.motion.landmarks import load_landmark_map
+
+        pcfg = ProcessingConfig(
+            cycle=cycle, angles=AngleConfig(landmarks=load_landmark_map(markers))
+        )
+    demo: ProcessedDemo = process(data, pcfg)
+    label = "bundled synthetic demonstration" if synthetic else str(path)
+    res = retarget_angles(demo.angles, scene, config, source=label)
+    res.synthetic = synthetic
+    res.feasibility["cycles_found"] = [c.describe() for c in demo.cycles]
+    res.feasibility["cycle"] = demo.cycle
+    res.feasibility["source"] = label
+    res.feasibility["synthetic"] = synthetic
+    return res
+
+
+def demo_trajectory(scene: TalosScene) -> tuple[JointTrajectory, JointAngles]:
+    """The bundled demonstration retargeted onto ``scene``: (TALOS targets, human angles). The
+    one way the demonstration is loaded (CLI ``--motion demo``, the demo, the benchmark)."""
+    res = retarget_file("demo", scene)
+    return res.trajectory, res.human
+
+
+RETARGET_FILES = (
+    "human_angles.csv",
+    "talos_targets.csv",
+    "retarget.npz",
+    "feasibility.json",
+    "retarget.png",
+)
+
+
+def write_retarget(res: Retargeted, scene: TalosScene, out: Path) -> list[Path]:
+    """human_angles.csv, talos_targets.csv, retarget.npz, feasibility.json, retarget.png, as one
+    set (:class:`talos_sts.io.ResultSet`: the earlier set or this one, other files kept)."""
+    from talos_sts import io
+
+    with io.defer_interrupts(), io.ResultSet(out, own=RETARGET_FILES) as rs:
+        _write_retarget_files(res, rs.staging, scene.standing_ankle_offset)
+    return [Path(out) / name for name in RETARGET_FILES]
+
+
+def _write_retarget_files(res: Retargeted, out: Path, ankle_offset: float) -> list[Path]:
+    from talos_sts.report.plots import plot_angles
+
+    files = [out / "human_angles.csv", out / "talos_targets.csv", out / "retarget.npz"]
+    res.human.to_csv(files[0])
+    res.trajectory.to_csv(files[1])
+    np.savez_compressed(
+        files[2],
+        human_time=res.human.time,
+        **{f"human_{n}": getattr(res.human, n) for n in SAGITTAL_ANGLES},
+        time=res.trajectory.time,
+        talos_targets=res.trajectory.values,
+        joint_names=np.array(res.trajectory.joint_names),
+    )
+    files.append(out / "feasibility.json")
+    files[-1].write_text(dumps_json(res.feasibility))
+    tr = res.trajectory
+    human = {
+        n: np.degrees(np.interp(tr.time - tr.time[0] - 0.0, res.human.time, getattr(res.human, n)))
+        for n in SAGITTAL_ANGLES
+    }
+    # TALOS's targets as human angles: the inverse of the retargeting's mapping (ankle offset
+    # and pelvis pitch included), so equal curves mean a faithful retarget.
+    named = {n: tr.values[:, i] for i, n in enumerate(tr.joint_names)}
+    rad = sagittal_from_talos_targets(named, ankle_offset)
+    talos = {n: np.degrees(rad[n]) for n in SAGITTAL_ANGLES}
+    files.append(
+        plot_angles(
+            tr.time, {"human [deg]": human, "TALOS target [deg]": talos}, out / "retarget.png"
+        )
+    )
+    return files

@@ -1,0 +1,264 @@
+"""``talos-sts sweep``: one optimisation per cell of a grid of settings, as Ray tasks.
+
+A cell is one combination of the ``--grid SECTION.FIELD=V1,V2,...`` values (their product)
+and one seed. Each cell is one Ray core task holding ``cpus_per_task`` CPUs; it runs
+:func:`.runs.run_optimization`, the very pipeline of ``talos-sts optimize``, with as
+many rollout threads as CPUs it holds, and writes the cell's run folder ``runs/<key>/`` (the
+files ``optimize`` writes, plus ``cell.json``). ``key`` is a hash of the cell's full settings
+(scene, problem and solver options with defaults filled in, solver, seed, budget, motion), so
+running the same command again reuses every finished cell instead of recomputing it.
+
+Files in the sweep folder: ``sweep.csv`` (one row per cell, rewritten atomically after each
+cell), ``sweep.json`` (the engine, Ray's version, address, nodes and CPUs, the command's
+settings, counts), ``sweep.png`` (peak pull against seat height, or the first grid field) and
+``index.html`` linking them and every run.
+
+A task that raises, or whose worker dies, is retried once (``max_retries=1``,
+``retry_exceptions=True``); if it fails again the cell is recorded as failed with its error and
+the other cells go on. Ctrl-C cancels the running cells and keeps every finished one.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import sys
+import time
+import uuid
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+from talos_sts.pipeline.sweep_grid import Cell, SweepPlan
+from talos_sts.pipeline.sweep_outputs import (
+    _atomic_write,
+    blank_row,
+    csv_text,
+    finished_meta,
+    index_html,
+    plot_sweep,
+    result_row,
+)
+from talos_sts.pipeline.sweep_ray import (
+    _reused_info,
+    check_address,
+    cluster_info,
+    connect,
+    resolve_address,
+    run_cell,
+)
+
+log = logging.getLogger(__name__)
+
+
+# -- the driver -----------------------------------------------------------------------------
+
+
+@dataclass
+class SweepOutcome:
+    rows: list[dict[str, Any]]
+    info: dict[str, Any] = field(default_factory=dict)
+
+    def count(self, status: str) -> int:
+        return sum(r["status"] == status for r in self.rows)
+
+
+def _error_text(exc: BaseException) -> str:
+    cause = getattr(exc, "cause", None)
+    err = cause if isinstance(cause, BaseException) else exc
+    first = str(err).strip().splitlines()
+    return f"{type(err).__name__}: {first[0] if first else ''}"[:500]
+
+
+def _duration(s: float) -> str:
+    s = max(0.0, s)
+    if s < 90:
+        return f"{s:.0f} s"
+    if s < 5400:
+        return f"{s / 60:.0f} min"
+    return f"{s / 3600:.1f} h"
+
+
+class Progress:
+    """Cells done of total and the time left, on one rewritten stderr line (a line per cell
+    where stderr is not a terminal)."""
+
+    def __init__(self, total: int, stream: IO[str] | None = None) -> None:
+        self.total = total
+        self.stream = stream or sys.stderr
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.t0 = time.monotonic()
+
+    def update(self, outcome: SweepOutcome, computed: int, to_compute: int, note: str = "") -> None:
+        done = sum(r["status"] in ("done", "failed") for r in outcome.rows)
+        elapsed = time.monotonic() - self.t0
+        left = to_compute - computed
+        if left <= 0:
+            eta = "none left"
+        elif computed:
+            eta = f"~{_duration(elapsed / computed * left)} left"
+        else:
+            eta = "time left: after the first cell"
+        msg = (
+            f"sweep: {done}/{self.total} cells ({outcome.count('failed')} failed), "
+            f"{_duration(elapsed)} elapsed, {eta}"
+        )
+        if self.tty:
+            print(f"\r  {msg}   ", end="", file=self.stream, flush=True)
+        elif note:
+            print(f"  {msg}: {note}", file=self.stream, flush=True)
+
+    def close(self) -> None:
+        if self.tty:
+            print(file=self.stream, flush=True)
+
+
+def run_sweep(
+    plan: SweepPlan,
+    out: Path,
+    *,
+    address: str | None = None,
+    cpus_per_task: int = 1,
+    command: Sequence[str] = (),
+    stream: IO[str] | None = None,
+    on_row: Callable[[dict[str, Any]], None] | None = None,
+) -> SweepOutcome:
+    """Run (or reuse) every cell of ``plan`` on Ray and write the sweep's files into ``out``."""
+    import ray
+
+    from talos_sts.pipeline.runs import versions
+
+    address = resolve_address(address)
+    outcome = SweepOutcome([blank_row(c, "pending") for c in plan.cells])
+    todo: list[Cell] = []
+    for cell in plan.cells:
+        meta = finished_meta(out, cell)
+        try:
+            if meta is not None:
+                outcome.rows[cell.index].update(result_row(out, cell, meta, reused=True))
+                continue
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            log.warning("%s: unreadable result.json (%s); computing it again", cell.run_dir, exc)
+        todo.append(cell)
+    # Starting Ray takes 5-15 s; with every cell reused there is nothing to give it.
+    started = connect(address) if todo or ray.is_initialized() else False
+    try:
+        if ray.is_initialized():
+            info = cluster_info(address)
+        else:
+            check_address(address)
+            info = _reused_info(out, address)
+        outcome.info = info
+        out.mkdir(parents=True, exist_ok=True)
+        token = uuid.uuid4().hex
+        for cell in todo:
+            _atomic_write(out / cell.run_dir / ".driver-token", token)
+        t_start = time.time()
+
+        def write(final: bool = False, interrupted: bool = False) -> None:
+            _atomic_write(out / "sweep.csv", csv_text(outcome.rows, plan.grid))
+            info.update(
+                command=list(command),
+                config=plan.settings,
+                cpus_per_task=cpus_per_task,
+                versions=versions(),
+                started=time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(t_start)),
+                wall_time_s=time.time() - t_start,
+                interrupted=interrupted,
+                counts={
+                    "cells": len(plan.cells),
+                    "done": outcome.count("done"),
+                    "reused": sum(bool(r["reused"]) for r in outcome.rows),
+                    "failed": outcome.count("failed"),
+                    "not_run": sum(
+                        r["status"] in ("pending", "running", "not run") for r in outcome.rows
+                    ),
+                },
+            )
+            _atomic_write(out / "sweep.json", json.dumps(info, indent=2, default=str))
+            if final:
+                xkey = plot_sweep(outcome.rows, plan.grid, out / "sweep.png")
+                info["plot_x"] = xkey
+                _atomic_write(out / "sweep.json", json.dumps(info, indent=2, default=str))
+                _atomic_write(out / "index.html", index_html(outcome.rows, plan.grid, info))
+
+        write()
+        task = ray.remote(run_cell).options(
+            num_cpus=cpus_per_task, max_retries=1, retry_exceptions=True
+        )
+        refs = {task.remote(cell, str(out.resolve()), token): cell for cell in todo}
+        for cell in todo:
+            outcome.rows[cell.index]["status"] = "running"
+        progress = Progress(len(plan.cells), stream)
+        computed = 0
+        progress.update(outcome, computed, len(todo))
+        pending = list(refs)
+        try:
+            while pending:
+                ready, pending = ray.wait(pending, num_returns=1, timeout=1.0)
+                for ref in ready:
+                    cell = refs[ref]
+                    row = outcome.rows[cell.index]
+                    try:
+                        res = ray.get(ref)
+                    except Exception as exc:  # RayTaskError, WorkerCrashedError, ...
+                        row.update(status="failed", error=_error_text(exc))
+                        _atomic_write(out / cell.run_dir / "error.txt", f"{exc}\n")
+                    else:
+                        folder = out / cell.run_dir
+                        if res["files"] is not None:  # ran where this folder is not visible
+                            for name, data in res["files"].items():
+                                _atomic_write(folder / name, data)
+                            _atomic_write(folder / "cell.json", json.dumps(res["meta"], indent=2))
+                        try:
+                            row.update(result_row(out, cell, res["meta"], reused=False))
+                        except (OSError, ValueError, KeyError, TypeError) as exc:
+                            row.update(status="failed", error=f"unreadable result.json: {exc}")
+                    (out / cell.run_dir / ".driver-token").unlink(missing_ok=True)
+                    computed += 1
+                    write()
+                    if on_row is not None:
+                        on_row(row)
+                    progress.update(outcome, computed, len(todo), note=cell.label())
+                if not ready:
+                    progress.update(outcome, computed, len(todo))
+        except KeyboardInterrupt:
+            progress.close()
+            for ref in pending:
+                ray.cancel(ref, force=True)
+            for row in outcome.rows:
+                if row["status"] in ("pending", "running"):
+                    row.update(status="not run", error="interrupted (Ctrl-C)")
+            write(final=True, interrupted=True)
+            raise
+        progress.close()
+        write(final=True)
+        return outcome
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def summary_lines(outcome: SweepOutcome, out: Path) -> list[str]:
+    rows = outcome.rows
+    fresh = [r for r in rows if r["status"] == "done" and not r["reused"]]
+    per_cell = ""
+    if fresh:
+        wall = sum(float(r["wall_time_s"]) for r in fresh) / len(fresh)
+        cpu = sum(float(r["cpu_time_s"] or 0.0) for r in fresh) / len(fresh)
+        per_cell = f"; per computed cell {wall:.1f} s wall, {cpu:.1f} s CPU"
+    lines = [
+        f"{outcome.count('done')} of {len(rows)} cells done "
+        f"({sum(bool(r['reused']) for r in rows)} reused), {outcome.count('failed')} failed"
+        + per_cell
+    ]
+    for r in rows:
+        if r["status"] == "failed":
+            lines.append(f"  failed: {r['run_dir']}: {r['error']}")
+    best = [r for r in rows if r["status"] == "done" and r["J"] is not None]
+    if best:
+        b = min(best, key=lambda r: float(r["J"]))
+        lines.append(f"  lowest J {float(b['J']):.4g} in {b['run_dir']}")
+    lines.append(f"wrote {out}/sweep.csv, sweep.json, sweep.png, index.html")
+    return lines

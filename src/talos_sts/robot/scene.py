@@ -1,0 +1,345 @@
+"""The TALOS-on-a-chair scene, built at run time from the URDF of ``example-robot-data``.
+
+Frame: world x points forward (the way TALOS faces), z up, the origin on the floor midway between
+the ankles of the seated pose. The chair is behind the feet (-x).
+
+Robot: TALOS v2, the current hardware, by default: ``talos_full_v2.urdf`` (93.3 kg; torso
+200 N m, arm joints 1-4 100/100/70/70 N m, knee 300 N m, as PAL's talos_description and MuJoCo
+Menagerie's pal_talos). Its 12 finger linkage joints play no part in standing up and are held
+still (removed, so the finger links are welded to the gripper). ``talos_reduced`` is TALOS's
+first version (v1 arms 44.6/22.3/17.9/17.9 N m, torso 78 N m, 90.3 kg), kept as an option.
+Mass and every limit come from the URDF.
+
+Pull: ``pull_direction="helper"`` (default) is a person in front who holds both hands and pulls
+toward their own shoulders, forward and level-or-up by construction (:mod:`talos_sts.robot.helper`);
+a mocap body ``helper`` carries the pull direction as its orientation, set every step.
+``"forearm"`` is the paper's literal reading: the pull acts along each forearm (elbow to
+wrist) and turns with it, so with hanging arms it points down.
+
+Collision: by default the URDF's collision meshes are dropped and replaced by primitives (sole
+boxes that match TALOS's feet, capsules for pelvis, thighs, torso and forearms, spheres for head
+and hands), because mesh-mesh contact is several times slower and gives noisy foot contact.
+``collision="mesh"`` keeps the URDF's collision meshes instead. Visual meshes are kept in both
+cases (geom group 1, no contact) for rendering. The robot collides with the world (floor and
+chair) only, never with itself.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.metadata
+import logging
+import shutil
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from talos_sts.config import check_fields
+from talos_sts.errors import ConfigError, ModelError
+from talos_sts.robot.balance import BalanceConfig
+from talos_sts.robot.helper import PULL_DIRECTIONS, HelperConfig, PullPlan, plan_pull
+
+log = logging.getLogger(__name__)
+
+URDF_VARIANTS = ("talos_full_v2", "talos_reduced")
+ROBOT_NAMES = {"talos_full_v2": "TALOS v2", "talos_reduced": "TALOS v1"}
+COLLISION_MODELS = ("primitives", "mesh")
+# talos_full_v2's gripper linkage: driven by the gripper motor through mimic joints in the real
+# robot; held still here (a rigid hand), as in talos_reduced.
+FINGER_JOINT_SUFFIXES = (
+    "inner_double_joint",
+    "fingertip_1_joint",
+    "fingertip_2_joint",
+    "motor_single_joint",
+    "inner_single_joint",
+    "fingertip_3_joint",
+)
+
+# contype/conaffinity bits: the robot touches the world but never itself.
+_ROBOT_BITS = (2, 1)
+_WORLD_BITS = (1, 2)
+
+# Joint-group gains. kp [N m/rad] is chosen so that the URDF effort limit is reached at a
+# tracking error of about 0.05-0.1 rad: stiff tracking, as TALOS's position mode, while the
+# limit (not the gain) decides what a joint can do. kv [N m s/rad] damps the servo.
+DEFAULT_GAINS: dict[str, tuple[float, float]] = {
+    "leg": (3000.0, 150.0),
+    "torso": (1500.0, 75.0),
+    "arm": (400.0, 20.0),
+    "wrist": (60.0, 3.0),
+    "head": (80.0, 4.0),
+    "gripper": (10.0, 0.5),
+}
+
+
+def joint_group(name: str) -> str:
+    """The gain group of a TALOS joint name (``leg``, ``torso``, ``arm``, ``wrist``, ...)."""
+    if name.startswith("leg_"):
+        return "leg"
+    if name.startswith("torso_"):
+        return "torso"
+    if name.startswith("head_"):
+        return "head"
+    if name.startswith("gripper_"):
+        return "gripper"
+    if name.startswith("arm_"):
+        return "wrist" if int(name.split("_")[2]) >= 5 else "arm"
+    raise ModelError(f"joint {name!r} is not a TALOS joint name")
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    """Everything that defines the simulated scene. Lengths in metres, angles in degrees.
+
+    Every field's valid range is in :data:`talos_sts.config.RANGES` (checked on construction).
+    """
+
+    urdf_variant: str = "talos_full_v2"
+    collision: str = "primitives"
+    # The default seat puts TALOS's thighs horizontal (its knee is only 0.43 m above the sole,
+    # so a human's 0.45 m chair would be a high seat): seat top = hip height - thigh radius.
+    seat_height: float = 0.36
+    seat_depth: float = 0.42
+    # How far the seat's front edge is behind the knee [m] (thighs overhang the edge a little).
+    seat_front_behind_knee: float = 0.12
+    # Feet a little behind the knees, as people place them to rise: shank tilted back [deg].
+    shank_tilt_deg: float = 15.0
+    # Arm posture [deg]. With the helper's pull the shoulders are aimed at the helper's
+    # shoulders (the hands are held) and seated_shoulder_flexion_deg is not used; the elbow
+    # stays a little bent, as a person's held arm. With the forearm pull both apply: on v1
+    # (torso pitch 78 N m, arms 9.5 kg each) arms held higher fold the trunk forward.
+    seated_shoulder_flexion_deg: float = 20.0
+    seated_elbow_flexion_deg: float = 15.0
+    timestep: float = 0.002
+    friction: float = 1.0
+    hand_force_max: float = 600.0  # [N] per hand; the pull actuator's ctrl range
+    gains: tuple[tuple[str, float, float], ...] = tuple((k, *v) for k, v in DEFAULT_GAINS.items())
+    armature: float = 0.05  # [kg m^2] reflected rotor inertia on every joint, for stiff servos
+    pull_direction: str = "helper"
+    helper: HelperConfig = field(default_factory=HelperConfig)
+    # TALOS's own balance (talos_sts.robot.balance): "off" is open loop, "com" corrects the ankle
+    # and hip targets from the measured centre of mass once the feet bear the weight.
+    balance: BalanceConfig = field(default_factory=BalanceConfig)
+
+    def __post_init__(self) -> None:
+        check_fields(self)  # finite and within talos_sts.config.RANGES["SceneConfig"]
+        if self.urdf_variant not in URDF_VARIANTS:
+            raise ConfigError(
+                f"unknown urdf_variant {self.urdf_variant!r}; choose {', '.join(URDF_VARIANTS)}"
+            )
+        if self.pull_direction not in PULL_DIRECTIONS:
+            raise ConfigError(
+                f"unknown pull_direction {self.pull_direction!r}; choose "
+                f"{', '.join(PULL_DIRECTIONS)}"
+            )
+        if self.collision not in COLLISION_MODELS:
+            raise ConfigError(
+                f"unknown collision model {self.collision!r}; choose {', '.join(COLLISION_MODELS)}"
+            )
+        groups = [g for g, _, _ in self.gains]
+        if sorted(groups) != sorted(DEFAULT_GAINS):
+            raise ConfigError(
+                f"SceneConfig.gains must name each of the groups {', '.join(DEFAULT_GAINS)} "
+                f"once; got {', '.join(groups) or 'none'}"
+            )
+
+    def gain(self, group: str) -> tuple[float, float]:
+        """(kp [N m/rad], kv [N m s/rad]) of a joint group."""
+        for g, kp, kv in self.gains:
+            if g == group:
+                return kp, kv
+        raise ConfigError(f"unknown gain group {group!r}; choose {', '.join(DEFAULT_GAINS)}")
+
+
+def talos_data_dir() -> Path:
+    """The ``robots`` folder of the installed ``example-robot-data`` (holds ``talos_data``)."""
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError as exc:
+        raise ModelError(
+            "the PyPI package 'example-robot-data' is not installed; "
+            "run 'pip install example-robot-data' (make setup does it)"
+        ) from exc
+    for f in dist.files or ():
+        if str(f).endswith("talos_data/robots/talos_reduced.urdf"):
+            return Path(str(dist.locate_file(f))).parents[2]
+    raise ModelError("example-robot-data is installed but holds no talos_data/robots/*.urdf")
+
+
+def example_robot_data_version() -> str:
+    return importlib.metadata.version("example-robot-data")
+
+
+@dataclass(frozen=True)
+class SensorSlice:
+    name: str
+    start: int
+    dim: int
+
+
+@dataclass
+class TalosScene:
+    """A compiled scene and the indices every other module needs.
+
+    ``joint_names`` are the URDF's actuated joints in actuator order; ``ctrl`` is
+    ``[joint targets [rad] (n_joints,), pull magnitude per hand [N] (2,)]``.
+    """
+
+    config: SceneConfig
+    spec: mujoco.MjSpec
+    model: mujoco.MjModel
+    joint_names: tuple[str, ...]
+    seated_qpos: NDArray[np.float64]
+    standing_qpos: NDArray[np.float64]
+    standing_ankle_offset: float  # [rad] TALOS's lean back that balances it standing
+    sensors: dict[str, SensorSlice] = field(default_factory=dict)
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.joint_names)
+
+    @property
+    def robot_name(self) -> str:
+        """``"TALOS v2"`` or ``"TALOS v1"``."""
+        return ROBOT_NAMES[self.config.urdf_variant]
+
+    @property
+    def has_helper(self) -> bool:
+        """Does the pull come from a helper in front (a mocap body carries its direction)?"""
+        return self.config.pull_direction == "helper"
+
+    def pull_plan(self, targets: NDArray[np.float64]) -> PullPlan:
+        """The helper's planned pull along joint targets (T, n_joints) [rad]."""
+        return plan_pull(
+            self.model,
+            self.joint_names,
+            targets,
+            self.config.helper,
+            (self.seated_head_height, self.standing_head_height),
+        )
+
+    @property
+    def nu(self) -> int:
+        return int(self.model.nu)
+
+    @property
+    def force_actuator_ids(self) -> tuple[int, int]:
+        return (self.n_joints, self.n_joints + 1)
+
+    @cached_property
+    def joint_qpos_adr(self) -> NDArray[np.int64]:
+        m = self.model
+        return np.array([m.jnt_qposadr[m.joint(n).id] for n in self.joint_names])
+
+    @cached_property
+    def joint_dof_adr(self) -> NDArray[np.int64]:
+        m = self.model
+        return np.array([m.jnt_dofadr[m.joint(n).id] for n in self.joint_names])
+
+    @cached_property
+    def joint_ranges(self) -> NDArray[np.float64]:
+        """(n_joints, 2) URDF joint ranges [rad]."""
+        m = self.model
+        return np.array([m.jnt_range[m.joint(n).id] for n in self.joint_names])
+
+    @cached_property
+    def torque_limits(self) -> NDArray[np.float64]:
+        """(n_joints,) URDF effort limits [N m]."""
+        m = self.model
+        return np.array([m.actuator_forcerange[i, 1] for i in range(self.n_joints)])
+
+    @property
+    def robot_mass(self) -> float:
+        """TALOS's mass [kg] (the chair excluded)."""
+        return float(self.model.body_subtreemass[self.model.body("base_link").id])
+
+    def joint_index(self, name: str) -> int:
+        try:
+            return self.joint_names.index(name)
+        except ValueError:
+            raise ModelError(
+                f"no joint {name!r}; TALOS joints are {', '.join(self.joint_names)}"
+            ) from None
+
+    def targets_of(self, qpos: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Joint targets (n_joints,) that hold the configuration ``qpos`` (nq,)."""
+        return np.asarray(qpos[self.joint_qpos_adr], dtype=float)
+
+    def sensor(self, sensordata: NDArray[np.float64], name: str) -> NDArray[np.float64]:
+        """One named sensor from sensordata (..., nsensordata) -> (..., dim)."""
+        s = self.sensors[name]
+        return sensordata[..., s.start : s.start + s.dim]
+
+    @cached_property
+    def standing_head_height(self) -> float:
+        return self.head_pos_at(self.standing_qpos)[2]
+
+    @cached_property
+    def seated_head_height(self) -> float:
+        return self.head_pos_at(self.seated_qpos)[2]
+
+    def head_pos_at(self, qpos: NDArray[np.float64]) -> NDArray[np.float64]:
+        d = mujoco.MjData(self.model)
+        d.qpos[:] = qpos
+        mujoco.mj_forward(self.model, d)
+        return np.array(d.site("head").xpos)
+
+    def export_mjcf(self, out_dir: Path) -> Path:
+        """Write the scene as ``talos_sts_scene.xml`` plus its meshes under ``out_dir``."""
+        out_dir = Path(out_dir).resolve()
+        spec = self.spec.copy()
+        robots = talos_data_dir()
+        for mesh in spec.meshes:
+            src = Path(mesh.file)
+            dst = out_dir / "meshes" / src.relative_to(robots / "talos_data" / "meshes")
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(src, dst)
+            mesh.file = str(dst)
+        spec.compile()
+        # Mesh paths relative to the XML file, so the folder can be moved or shared.
+        xml = spec.to_xml().replace(f'"{out_dir}/', '"')
+        path = out_dir / "talos_sts_scene.xml"
+        path.write_text(xml)
+        return path
+
+
+def scene_summary(scene: TalosScene) -> dict[str, object]:
+    """Model facts for ``talos-sts model-info`` (JSON-ready)."""
+    m = scene.model
+    joints = [
+        {
+            "name": n,
+            "range_rad": [float(v) for v in scene.joint_ranges[i]],
+            "torque_limit_Nm": float(scene.torque_limits[i]),
+            "kp": scene.config.gain(joint_group(n))[0],
+            "kv": scene.config.gain(joint_group(n))[1],
+        }
+        for i, n in enumerate(scene.joint_names)
+    ]
+    return {
+        "robot": scene.robot_name,
+        "urdf_variant": scene.config.urdf_variant,
+        "pull_direction": scene.config.pull_direction,
+        "effort_table_Nm": {
+            n: float(t) for n, t in zip(scene.joint_names, scene.torque_limits, strict=True)
+        },
+        "example_robot_data_version": example_robot_data_version(),
+        "mujoco_version": mujoco.__version__,
+        "collision": scene.config.collision,
+        "total_mass_kg": scene.robot_mass,
+        "nq": int(m.nq),
+        "nv_dof": int(m.nv),
+        "n_actuated_joints": scene.n_joints,
+        "timestep_s": float(m.opt.timestep),
+        "seat_height_m": scene.config.seat_height,
+        "seated_head_height_m": scene.seated_head_height,
+        "standing_head_height_m": scene.standing_head_height,
+        "joints": joints,
+        "actuators": [m.actuator(i).name for i in range(m.nu)],
+        "sensors": {k: v.dim for k, v in scene.sensors.items()},
+        "config": dataclasses.asdict(scene.config),
+    }

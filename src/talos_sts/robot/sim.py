@@ -1,0 +1,500 @@
+"""The one module that steps MuJoCo: serial and batched (threaded) rollouts of the scene.
+
+Controls are open loop and precomputed: joint position targets [rad] for every step, the
+pull magnitude [N] per hand for every step and, with a helper in front, the pose of the helper's
+mocap body (its orientation is the pull's direction), planned from the targets
+(:meth:`TalosScene.pull_plan`). ``mujoco.rollout`` runs a whole batch of candidate
+pulls in C threads with no Python per step; the serial path is the same physics stepped from
+Python, kept as the reference the batched path is tested against.
+
+With TALOS's own balance on (``scene.balance.mode = "com"``, :mod:`talos_sts.robot.balance`) the
+joint targets are corrected from the measured centre of mass: the batch is rolled forward in
+chunks of ``chunk_steps`` steps, each chunk one ``mujoco.rollout`` call in C threads (the
+persistent pool), and between chunks the correction of every rollout is computed in NumPy from
+the chunk's last sensor row and held over the next chunk. Each chunk starts from the previous
+chunk's full physics state with the solver's warm start cleared (``mujoco.rollout`` takes no
+warm start from its own output); the serial reference does the same, so both agree. Every
+caller of :meth:`Simulator.rollout` (the stand-up problem, the robustness replays, the CLI) gets
+the controller with the scene.
+
+With an early stop (``rollout(..., early_stop=...)``, :mod:`talos_sts.robot.early_stop`) the same
+chunk loop runs (open loop too, in chunks of ``early_stop.chunk_steps``) and drops the rollouts
+in which TALOS is down from the remaining chunks; their series hold their last values. Open
+loop, every rollout of a chunk is then its own ``mujoco.rollout`` call (a Python thread per
+core, the GIL released in C) that starts from MuJoCo's warm start at the end of its previous
+chunk, so a rollout that is never dropped is, bit for bit, the one-call rollout.
+
+Model scenarios (robust design, ``rollout(..., models=...)``): each rollout may run on its
+own copy of the model (:func:`.worlds.perturbed_model`, same sizes: one ``mujoco.rollout``
+call) from its own initial state. Targets, the helper's plan and the balance controller's
+constants (weight, planned CoM) stay the nominal scene's, as a real robot knows its nominal
+model only; the controller reads each rollout's own sensors.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import os
+import threading
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import mujoco
+import mujoco.rollout
+import numpy as np
+from numpy.typing import NDArray
+
+from talos_sts.errors import ConfigError, SimulationError, TrajectoryError
+from talos_sts.process import route_mujoco_warnings
+from talos_sts.robot.balance import BalanceController, planned_com_x
+from talos_sts.robot.scene import TalosScene
+
+if TYPE_CHECKING:
+    from talos_sts.robot.early_stop import EarlyStop
+
+log = logging.getLogger(__name__)
+route_mujoco_warnings()  # to logging, not MUJOCO_LOG.TXT in the current folder (keeps a user's)
+
+STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+CTRL_SPEC = mujoco.mjtState.mjSTATE_CTRL
+# Controls with a helper: actuator ctrl, then the mocap body's position and quaternion.
+HELPER_CTRL_SPEC = (
+    mujoco.mjtState.mjSTATE_CTRL
+    | mujoco.mjtState.mjSTATE_MOCAP_POS
+    | mujoco.mjtState.mjSTATE_MOCAP_QUAT
+)
+
+
+@dataclass(frozen=True)
+class RolloutResult:
+    """Time series of one batch of rollouts.
+
+    ``time`` (T,) [s] after each step; ``sensordata`` (N, T, nsensordata); ``qpos`` (N, T, nq);
+    ``qvel`` (N, T, nv); ``ctrl`` (N, T, nu) as applied. ``diverged`` (N,) marks rollouts whose
+    state went non-finite or exploded (their series are not meaningful). ``stopped_at`` (N,),
+    only with an early stop: the step from which a rollout's series hold their last values
+    (T: simulated fully).
+    """
+
+    time: NDArray[np.float64]
+    sensordata: NDArray[np.float64]
+    qpos: NDArray[np.float64]
+    qvel: NDArray[np.float64]
+    ctrl: NDArray[np.float64]
+    diverged: NDArray[np.bool_]
+    stopped_at: NDArray[np.int64] | None = None
+
+    @property
+    def n(self) -> int:
+        return int(self.sensordata.shape[0])
+
+    def take(self, i: int) -> RolloutResult:
+        """Rollout ``i`` of the batch, as a batch of one."""
+        s = slice(i, i + 1)
+        return RolloutResult(
+            self.time,
+            self.sensordata[s],
+            self.qpos[s],
+            self.qvel[s],
+            self.ctrl[s],
+            self.diverged[s],
+            None if self.stopped_at is None else self.stopped_at[s],
+        )
+
+    @property
+    def early_stopped(self) -> NDArray[np.bool_]:
+        """(N,): which rollouts an early stop dropped before their last step."""
+        if self.stopped_at is None:
+            return np.zeros(self.n, dtype=bool)
+        return np.asarray(self.stopped_at < self.time.size)
+
+
+def default_threads() -> int:
+    return max(1, os.cpu_count() or 1)
+
+
+class Simulator:
+    """Runs rollouts of a compiled :class:`TalosScene`. Reuse one: it keeps its thread pool.
+
+    Args:
+        scene: the compiled scene.
+        nthread: rollout threads (default: all cores). ``nthread=1`` runs on the caller.
+    """
+
+    def __init__(self, scene: TalosScene, nthread: int | None = None) -> None:
+        self.scene = scene
+        self.model = scene.model
+        self.nthread = nthread or default_threads()
+        self._datas = [mujoco.MjData(self.model) for _ in range(self.nthread)]
+        self._pool = mujoco.rollout.Rollout(nthread=self.nthread if self.nthread > 1 else 0)
+        self._nstate = mujoco.mj_stateSize(self.model, STATE_SPEC)
+        self._scratch = mujoco.MjData(self.model)
+        self._has_soles = scene.config.collision == "primitives"
+        self._mocap_cache: tuple[bytes, NDArray[np.float64]] | None = None
+        balance = scene.config.balance
+        self.balance = BalanceController.of(scene, balance) if balance.on else None
+        self._ref_cache: tuple[bytes, NDArray[np.float64]] | None = None
+        # Open-loop chunks of an early stop: one rollout per call, a worker thread per core.
+        self._local = threading.local()
+        self._workers: ThreadPoolExecutor | None = None
+
+    def com_reference(self, joint_targets: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The plan's CoM x [m] relative to the soles' middle at the first step of every chunk
+        of the balance controller (n_chunks,); cached for the last targets, as the mocap."""
+        assert self.balance is not None
+        targets = np.ascontiguousarray(joint_targets, dtype=float)
+        key = targets.tobytes()
+        if self._ref_cache is None or self._ref_cache[0] != key:
+            rows = targets[:: self.balance.config.chunk_steps]
+            self._ref_cache = (key, planned_com_x(self.scene, rows))
+        return self._ref_cache[1]
+
+    def helper_mocap(self, joint_targets: NDArray[np.float64]) -> NDArray[np.float64] | None:
+        """The helper's mocap pose per step (T, 7) for these targets, or None without a helper.
+        Cached for the last targets: an optimisation replays the same targets every time."""
+        if not self.scene.has_helper:
+            return None
+        targets = np.ascontiguousarray(joint_targets, dtype=float)
+        key = targets.tobytes()
+        if self._mocap_cache is None or self._mocap_cache[0] != key:
+            self._mocap_cache = (key, self.scene.pull_plan(targets).mocap())
+        return self._mocap_cache[1]
+
+    def _with_mocap(
+        self, ctrl: NDArray[np.float64], joint_targets: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], mujoco.mjtState]:
+        mocap = self.helper_mocap(joint_targets)
+        if mocap is None:
+            return ctrl, CTRL_SPEC
+        full = np.concatenate([ctrl, np.broadcast_to(mocap, (*ctrl.shape[:2], 7))], axis=2)
+        return full, HELPER_CTRL_SPEC
+
+    def close(self) -> None:
+        self._pool.close()
+        if self._workers is not None:
+            self._workers.shutdown()
+            self._workers = None
+
+    def __enter__(self) -> Simulator:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def initial_state(self, qpos: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+        """Full physics state (nstate,) at rest in ``qpos`` (default: seated)."""
+        d = mujoco.MjData(self.model)
+        d.qpos[:] = self.scene.seated_qpos if qpos is None else qpos
+        mujoco.mj_forward(self.model, d)
+        state = np.empty(self._nstate)
+        mujoco.mj_getState(self.model, d, state, STATE_SPEC)
+        return state
+
+    def controls(
+        self, joint_targets: NDArray[np.float64], hand_force: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """Stack controls (N, T, nu) from targets (T, n_joints) [rad] and pulls (N, T, 2) [N]."""
+        sc = self.scene
+        targets = np.asarray(joint_targets, dtype=float)
+        force = np.asarray(hand_force, dtype=float)
+        if force.ndim == 2:
+            force = force[None]
+        if targets.ndim != 2 or targets.shape[1] != sc.n_joints:
+            raise TrajectoryError(
+                f"joint targets must have shape (steps, {sc.n_joints}); got {targets.shape}"
+            )
+        if force.ndim != 3 or force.shape[2] != 2 or force.shape[1] != targets.shape[0]:
+            raise TrajectoryError(
+                f"hand force must have shape (N, {targets.shape[0]}, 2) [N] to match the "
+                f"targets' {targets.shape[0]} steps; got {force.shape}"
+            )
+        for what, arr in (("joint targets", targets), ("hand force", force)):
+            if not np.all(np.isfinite(arr)):
+                raise TrajectoryError(f"{what} contain NaN or inf; fix or drop those samples")
+        n, t = force.shape[0], targets.shape[0]
+        ctrl = np.empty((n, t, sc.nu))
+        ctrl[:, :, : sc.n_joints] = targets[None]
+        ctrl[:, :, sc.n_joints :] = force
+        return ctrl
+
+    def rollout(
+        self,
+        joint_targets: NDArray[np.float64],
+        hand_force: NDArray[np.float64],
+        initial_state: NDArray[np.float64] | None = None,
+        early_stop: EarlyStop | None = None,
+        models: Sequence[mujoco.MjModel] | None = None,
+    ) -> RolloutResult:
+        """Batched rollouts: one per candidate pull, all in C threads.
+
+        Args:
+            joint_targets: (T, n_joints) position targets [rad], one row per step.
+            hand_force: (N, T, 2) or (T, 2) pull magnitude [N] per hand (left, right).
+            initial_state: (nstate,) full physics state, or (N, nstate) one per rollout;
+                default: seated at rest.
+            early_stop: drop the rollouts in which TALOS is down (:mod:`.early_stop`);
+                default: every rollout runs to the end.
+            models: one model per rollout (N), each of this scene's sizes (e.g. from
+                :func:`.worlds.perturbed_model`); default: the scene's model for every rollout.
+        """
+        ctrl = self.controls(joint_targets, hand_force)
+        state0 = self.initial_state() if initial_state is None else initial_state
+        n = ctrl.shape[0]
+        x0 = self._initial_states(state0, n)
+        rows_models = None if models is None else self._check_models(models, n)
+        full, spec = self._with_mocap(ctrl, joint_targets)
+        if self.balance is not None or early_stop is not None:
+            return self._rollout_chunked(full, spec, x0, joint_targets, early_stop, rows_models)
+        state, sens = self._pool.rollout(
+            self.model if rows_models is None else rows_models,
+            self._datas,
+            x0,
+            full,
+            control_spec=spec,
+        )
+        return self._result(state, sens, ctrl)
+
+    def _initial_states(self, state0: NDArray[np.float64], n: int) -> NDArray[np.float64]:
+        """(n, nstate) initial states from one (nstate,) or one per rollout (n, nstate)."""
+        x0 = np.asarray(state0, dtype=float)
+        if x0.shape not in ((self._nstate,), (n, self._nstate)):
+            raise TrajectoryError(
+                f"initial state must have shape ({self._nstate},) or ({n}, {self._nstate}) "
+                f"(one per rollout); got {x0.shape}"
+            )
+        return np.broadcast_to(x0, (n, self._nstate)).copy()
+
+    def _check_models(self, models: Sequence[mujoco.MjModel], n: int) -> list[mujoco.MjModel]:
+        """The models of the rollouts, one per rollout, all of this scene's sizes."""
+        out = list(models)
+        if len(out) != n:
+            raise ConfigError(
+                f"rollout got {len(out)} models for {n} rollouts; give one model per rollout "
+                "(or none for the scene's own)"
+            )
+        sizes = ("nq", "nv", "nu", "na", "nmocap", "nsensordata")
+        ref = tuple(getattr(self.model, k) for k in sizes)
+        for i, m in enumerate(out):
+            if not isinstance(m, mujoco.MjModel):
+                raise ConfigError(f"rollout model {i} is a {type(m).__name__}, not an MjModel")
+            got = tuple(getattr(m, k) for k in sizes)
+            if got != ref:
+                raise ConfigError(
+                    f"rollout model {i} has sizes {dict(zip(sizes, got, strict=True))}; "
+                    f"the scene's are {dict(zip(sizes, ref, strict=True))} (use a copy of the "
+                    "scene's model, e.g. talos_sts.robot.worlds.perturbed_model)"
+                )
+        return out
+
+    def _rollout_chunked(
+        self,
+        full: NDArray[np.float64],
+        spec: mujoco.mjtState,
+        state0: NDArray[np.float64],
+        joint_targets: NDArray[np.float64],
+        early_stop: EarlyStop | None = None,
+        models: list[mujoco.MjModel] | None = None,
+    ) -> RolloutResult:
+        """Chunked rollouts: with the balance controller and/or an early stop (see the module
+        docstring). ``state0`` (N, nstate); ``models``: one per rollout, or None (the scene's)."""
+        ctl = self.balance
+        if ctl is not None:
+            L = ctl.config.chunk_steps
+        else:
+            assert early_stop is not None
+            L = early_stop.chunk_steps
+        n, t, _ = full.shape
+        ref = self.com_reference(joint_targets) if ctl is not None else None
+        applied = full.copy()
+        state = np.empty((n, t, self._nstate))
+        sens = np.empty((n, t, self.model.nsensordata))
+        x0 = np.broadcast_to(state0, (n, self._nstate)).copy()
+        # Open loop: MuJoCo's warm start carried from chunk to chunk (one call's physics).
+        warm = np.zeros((n, self.model.nv)) if ctl is None else None
+        live = np.ones(n, dtype=bool)
+        stopped_at = np.full(n, t, dtype=np.int64)
+        dt = self.model.opt.timestep
+        for c, k0 in enumerate(range(0, t, L)):
+            k1 = min(k0 + L, t)
+            if ctl is not None and ref is not None and c:
+                cols = ctl.columns
+                applied[:, k0:k1, cols] += ctl.correction(sens[:, k0 - 1], float(ref[c]))[:, None]
+            rows, held = np.flatnonzero(live), np.flatnonzero(~live)
+            if rows.size:
+                ctrl = np.ascontiguousarray(applied[rows, k0:k1])
+                chunk_models = None if models is None else [models[i] for i in rows]
+                st, sd = self._chunk(
+                    np.ascontiguousarray(x0[rows]), ctrl, spec, warm, rows, chunk_models
+                )
+                state[rows, k0:k1] = st
+                sens[rows, k0:k1] = sd
+                x0[rows] = st[:, -1]
+            if held.size:  # dropped: hold the last state, sensors and controls; time runs on
+                clock = (
+                    state[rows[0], k0:k1, 0]
+                    if rows.size
+                    else state[held[0], k0 - 1, 0] + dt * np.arange(1, k1 - k0 + 1)
+                )
+                state[held, k0:k1] = x0[held, None]
+                state[held, k0:k1, 0] = clock
+                sens[held, k0:k1] = sens[held, k0 - 1, None]
+                applied[held, k0:k1] = applied[held, k0 - 1, None]
+            if early_stop is not None and k1 < t and k1 > early_stop.after_step:
+                down = live & early_stop.down(self.scene, sens[:, k1 - 1])
+                stopped_at[down] = k1
+                live &= ~down
+        result = self._result(state, sens, applied[:, :, : self.scene.nu])
+        if early_stop is None:
+            return result
+        return dataclasses.replace(result, stopped_at=stopped_at)
+
+    def _chunk(
+        self,
+        x0: NDArray[np.float64],
+        ctrl: NDArray[np.float64],
+        spec: mujoco.mjtState,
+        warm: NDArray[np.float64] | None,
+        rows: NDArray[np.intp],
+        models: list[mujoco.MjModel] | None = None,
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """One chunk of the rollouts ``rows``: states and sensors (len(rows), L, ...).
+
+        ``warm`` None (the balance controller's chunks): one batched call on the thread pool,
+        the warm start cleared. Else (nbatch, nv), the warm start of every rollout of the batch,
+        updated: each rollout is one call starting from its own. ``models``: the model of each
+        of ``rows`` (None: the scene's).
+        """
+        if warm is None:
+            model = self.model if models is None else models
+            st, sd = self._pool.rollout(model, self._datas, x0, ctrl, control_spec=spec)
+            return st, sd
+        out_state = np.empty((rows.size, ctrl.shape[1], self._nstate))
+        out_sens = np.empty((rows.size, ctrl.shape[1], self.model.nsensordata))
+        w = warm
+
+        def one(j: int) -> None:
+            local = self._local
+            if not hasattr(local, "data"):
+                local.data = mujoco.MjData(self.model)
+                local.pool = mujoco.rollout.Rollout(nthread=0)
+            d, i = local.data, rows[j]
+            local.pool.rollout(
+                self.model if models is None else models[j],
+                d,
+                x0[j : j + 1],
+                ctrl[j : j + 1],
+                control_spec=spec,
+                initial_warmstart=w[i : i + 1],
+                state=out_state[j : j + 1],
+                sensordata=out_sens[j : j + 1],
+            )
+            w[i] = d.qacc_warmstart
+
+        if self.nthread == 1 or rows.size == 1:
+            for j in range(rows.size):
+                one(j)
+        else:
+            if self._workers is None:
+                self._workers = ThreadPoolExecutor(self.nthread, thread_name_prefix="talos-sim")
+            list(self._workers.map(one, range(rows.size)))
+        return out_state, out_sens
+
+    def rollout_serial(
+        self,
+        joint_targets: NDArray[np.float64],
+        hand_force: NDArray[np.float64],
+        initial_state: NDArray[np.float64] | None = None,
+    ) -> RolloutResult:
+        """The same as :meth:`rollout`, stepped from Python (reference; slow)."""
+        ctrl = self.controls(joint_targets, hand_force)
+        state0 = self.initial_state() if initial_state is None else initial_state
+        n, t, _ = ctrl.shape
+        full, spec = self._with_mocap(ctrl, joint_targets)
+        state = np.empty((n, t, self._nstate))
+        sens = np.empty((n, t, self.model.nsensordata))
+        d = mujoco.MjData(self.model)
+        ctl = self.balance
+        # Open loop: one chunk. With the controller: its chunks, each started as rollout does.
+        L = t if ctl is None else ctl.config.chunk_steps
+        ref = None if ctl is None else self.com_reference(joint_targets)
+        full = full.copy()
+        for i in range(n):
+            x0 = state0
+            for c, k0 in enumerate(range(0, t, L)):
+                mujoco.mj_resetData(self.model, d)
+                mujoco.mj_setState(self.model, d, x0, STATE_SPEC)
+                if ctl is not None and ref is not None and c:
+                    corr = ctl.correction(sens[i : i + 1, k0 - 1], float(ref[c]))[0]
+                    full[i][k0 : k0 + L, ctl.columns] += corr
+                for k in range(k0, min(k0 + L, t)):
+                    mujoco.mj_setState(self.model, d, full[i, k], spec)
+                    mujoco.mj_step(self.model, d)
+                    mujoco.mj_getState(self.model, d, state[i, k], STATE_SPEC)
+                    sens[i, k] = d.sensordata
+                x0 = state[i, k]
+        return self._result(state, sens, full[:, :, : self.scene.nu])
+
+    def other_floor_contacts(self, qpos: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """For configurations (K, nq): does any robot geom but a sole touch the floor? (K,)
+
+        Rows that are not finite (or absurdly large, > 1e6) are never handed to MuJoCo (its
+        collision code can crash on them): they answer ``False``; such a rollout is marked
+        ``diverged`` and judged a failure for that reason.
+        """
+        m, d = self.model, self._scratch
+        floor = m.geom("floor").id
+        soles = (
+            {m.geom(f"sole_{s}_col").id for s in ("left", "right")} if self._has_soles else set()
+        )
+        robot_root = m.body("base_link").id
+        out = np.zeros(qpos.shape[0], dtype=bool)
+        for k, q in enumerate(qpos):
+            if not finite_state(q):
+                continue
+            d.qpos[:] = q
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_collision(m, d)
+            for c in d.contact[: d.ncon]:
+                g = c.geom2 if c.geom1 == floor else c.geom1 if c.geom2 == floor else -1
+                robot = g >= 0 and m.body_rootid[m.geom_bodyid[g]] == robot_root
+                if robot and g not in soles and c.dist < 0:
+                    out[k] = True
+                    break
+        return out
+
+    def _result(
+        self, state: NDArray[np.float64], sens: NDArray[np.float64], ctrl: NDArray[np.float64]
+    ) -> RolloutResult:
+        m = self.model
+        # FULLPHYSICS layout: time, qpos, qvel, act, history..., so slice by sizes.
+        time = state[0, :, 0].copy()
+        qpos = state[:, :, 1 : 1 + m.nq]
+        qvel = state[:, :, 1 + m.nq : 1 + m.nq + m.nv]
+        bad = ~np.all(np.isfinite(state), axis=(1, 2)) | ~np.all(np.isfinite(sens), axis=(1, 2))
+        # MuJoCo resets a simulation that goes unstable (time jumps back to 0): catch that too.
+        bad |= np.any(np.diff(state[:, :, 0], axis=1) <= 0, axis=1)
+        # A rollout whose base flew off (> 5 m) or spins wildly is numerically meaningless.
+        with np.errstate(invalid="ignore"):
+            bad |= np.nanmax(np.abs(qpos[:, :, :3]), axis=(1, 2)) > 5.0
+            bad |= np.nanmax(np.abs(qvel), axis=(1, 2)) > 1e3
+        if bad.any():
+            log.warning("%d of %d rollouts diverged", int(bad.sum()), bad.size)
+        return RolloutResult(time, sens, qpos, qvel, ctrl, bad)
+
+
+def finite_state(q: NDArray[np.float64], limit: float = 1e6) -> bool:
+    """Whether a state vector may be handed to MuJoCo's kinematics: finite and ``|q| <= limit``."""
+    return bool(np.all(np.isfinite(q)) and np.all(np.abs(q) <= limit))
+
+
+def check_finite(result: RolloutResult) -> None:
+    """Raise :class:`SimulationError` if any rollout of ``result`` diverged."""
+    if result.diverged.any():
+        idx = np.flatnonzero(result.diverged).tolist()
+        raise SimulationError(
+            f"rollouts {idx} diverged (non-finite or exploding state); lower the timestep, "
+            "the gains or the pull"
+        )
