@@ -22,7 +22,12 @@ def test_recomputed_torques_equal_mujocos_actuator_forces_step_by_step(scene, si
     mocap = sim.helper_mocap(builtin_standup(scene).targets_at(scene, times))
     assert mocap is not None
     recorded = []
+    # With the balance controller (on by default) each chunk is its own mujoco.rollout call,
+    # which starts with the solver's warm start cleared: so does this replay.
+    chunk = sim.balance.config.chunk_steps if sim.balance is not None else 0
     for k in range(result.ctrl.shape[1]):
+        if chunk and k % chunk == 0:
+            d.qacc_warmstart[:] = 0.0
         d.ctrl[:] = result.ctrl[0, k]
         d.mocap_pos[0], d.mocap_quat[0] = mocap[k, :3], mocap[k, 3:]
         mujoco.mj_step(m, d)
