@@ -111,13 +111,13 @@ FULL = Plan(
 )
 QUICK = Plan(
     quick=True,
-    repeats=2,
+    repeats=1,
     batches=(1, 8),
     naive_rollouts=1,
     naive_steps=500,
     slsqp_max_evals=2000,
     slsqp_maxiter=1,
-    ga_evals=40,
+    ga_evals=20,
     scaling_durations=(1.0, 2.0),
     scaling_ms=(6, 20),
     scaling_batch=4,
@@ -374,7 +374,7 @@ def ga_options(plan: Plan) -> dict[str, Any]:
     """The end-to-end GA's options: no stall stop, the GA spends the whole budget."""
     opts: dict[str, Any] = {"stall_generations": None, "max_gen": 100_000}
     if plan.quick:
-        opts["pop_size"] = 20
+        opts["pop_size"] = 10
     return opts
 
 
