@@ -50,6 +50,7 @@ from talos_sts.pipeline.retarget import demo_trajectory
 from talos_sts.problem.costs import total_cost
 from talos_sts.problem.standup import StandUpConfig, StandUpProblem
 from talos_sts.problem.trajectory import JointTrajectory, builtin_standup
+from talos_sts.robot.balance import BalanceConfig
 from talos_sts.robot.scene import SceneConfig, TalosScene
 from talos_sts.robot.scene_build import build_scene
 from talos_sts.robot.sim import Simulator
@@ -301,11 +302,14 @@ def naive_rollout(
     held = scene.targets_of(scene.seated_qpos)
     lo, hi = scene.joint_ranges.T
     fmax = scene.config.hand_force_max
+    mocap = problem.sim.helper_mocap(problem.targets)  # the helper's pose: the pull's direction
     mujoco.mj_resetData(model, data)
     data.qpos[:] = scene.seated_qpos
     mujoco.mj_forward(model, data)
     sens = np.empty((n_steps, model.nsensordata))
     for k in range(n_steps):
+        if mocap is not None:
+            data.mocap_pos[0], data.mocap_quat[0] = mocap[k, :3], mocap[k, 3:]
         t = (k + 1) * timestep
         tt = t + traj.time[0]
         i = int(np.clip(np.searchsorted(traj.time, tt, side="right") - 1, 0, traj.time.size - 2))
@@ -334,8 +338,15 @@ def bench_naive(problem: StandUpProblem, plan: Plan, seed: int) -> dict[str, Any
 
     t = timed(run, plan.repeats)
     steps = plan.naive_rollouts * n_steps
-    # Sanity: the naive loop simulates the same thing as the project's rollout.
-    ref = problem.simulate(w[None]).sensordata[0, :n_steps]
+    # Sanity: the naive loop simulates the same thing as the project's open-loop rollout (the
+    # naive loop has no balance controller: it is the paper's open loop, and the project's
+    # balanced evaluate it is compared with does more work per step, not less).
+    scene = problem.scene
+    open_loop = dataclasses.replace(
+        scene, config=dataclasses.replace(scene.config, balance=BalanceConfig(mode="off"))
+    )
+    with Simulator(open_loop) as sim:
+        ref = sim.rollout(problem.targets, problem.hand_force(w[None])).sensordata[0, :n_steps]
     mine = naive_rollout(problem, w, n_steps, data)
     head = problem.scene.sensors["head_pos"]
     sl = slice(head.start, head.start + head.dim)
