@@ -268,7 +268,7 @@ LAB_SETS: dict[str, dict[str, tuple[str, ...]]] = {
 _SIDES = {"L": {"{S}": "L", "{s}": "l"}, "R": {"{S}": "R", "{s}": "r"}}
 
 
-def _expand(template: str, side: str) -> str:
+def expand_template(template: str, side: str) -> str:
     for placeholder, value in _SIDES[side].items():
         template = template.replace(placeholder, value)
     return template
@@ -289,12 +289,12 @@ def relabelled(demo: Motion, table: dict[str, tuple[str, ...]]) -> tuple[Motion,
             pig = demo.points[side + base]
             reference[side + base] = pig
             if len(names) == 1:
-                points[_expand(names[0], side or "L")] = pig
+                points[expand_template(names[0], side or "L")] = pig
                 continue
             across = demo.points[f"L{base}"] - demo.points[f"R{base}"]
             offset = 0.04 * across / np.linalg.norm(across, axis=1, keepdims=True)
-            points[_expand(names[0], side)] = pig + offset
-            points[_expand(names[1], side)] = pig - offset
+            points[expand_template(names[0], side)] = pig + offset
+            points[expand_template(names[1], side)] = pig - offset
     return demo.with_points(points), demo.with_points(reference)
 
 

@@ -197,14 +197,14 @@ class SagittalPlane:
 
 
 @contextmanager
-def _quiet_nanmean() -> Iterator[None]:
+def quiet_nanmean() -> Iterator[None]:
     """Silence numpy's 'Mean of empty slice' for frames where every landmark is a gap."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", category=RuntimeWarning)
         yield
 
 
-def _unwrap(angle: np.ndarray) -> np.ndarray:
+def unwrap_angles(angle: np.ndarray) -> np.ndarray:
     """Wrap to (-pi, pi], then unwrap over time across the finite samples (NaN kept)."""
     wrapped = (angle + np.pi) % (2.0 * np.pi) - np.pi
     finite = np.isfinite(wrapped)
@@ -213,7 +213,7 @@ def _unwrap(angle: np.ndarray) -> np.ndarray:
     return wrapped
 
 
-def _unit_rows(vectors: np.ndarray) -> np.ndarray:
+def unit_rows(vectors: np.ndarray) -> np.ndarray:
     norms = np.linalg.norm(vectors, axis=-1, keepdims=True)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(norms > 1e-9, vectors / norms, np.nan)
@@ -221,7 +221,7 @@ def _unit_rows(vectors: np.ndarray) -> np.ndarray:
 
 def _mean_direction(vectors: np.ndarray) -> np.ndarray | None:
     """Mean of per-frame unit vectors (T, 3) -> unit (3,), or None if nothing is finite."""
-    units = _unit_rows(vectors)
+    units = unit_rows(vectors)
     finite = np.all(np.isfinite(units), axis=1)
     if not np.any(finite):
         return None
@@ -246,7 +246,7 @@ def detect_up(motion: Motion, match: LandmarkMatch) -> tuple[np.ndarray, str]:
             "Pass up='+z' (or the lab's up axis) in the angle configuration, or add the "
             "landmarks' names to a landmark map",
         )
-    with _quiet_nanmean():
+    with quiet_nanmean():
         feet_mean = np.nanmean(np.stack(feet), axis=0)
         upper_mean = np.nanmean(np.stack(upper), axis=0)
         offset = np.nanmean(upper_mean - feet_mean, axis=0)

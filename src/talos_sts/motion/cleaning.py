@@ -149,7 +149,7 @@ class ProcessingConfig:
         positive("max_rise_s", self.max_rise_s)
 
 
-def _runs(missing: np.ndarray) -> list[tuple[int, int]]:
+def true_runs(missing: np.ndarray) -> list[tuple[int, int]]:
     """(start, stop) index pairs of the True runs of a boolean array (T,)."""
     padded = np.concatenate([[False], missing, [False]])
     changes = np.flatnonzero(np.diff(padded.astype(np.int8)))
@@ -190,7 +190,7 @@ def fill_gaps(
             "Fill it in the capture software or use another marker (landmark map)",
         )
     step = float(np.median(np.diff(time)))
-    for start, stop in _runs(missing):
+    for start, stop in true_runs(missing):
         length = (stop - start) * step
         if length > max_gap_s + 1e-9:
             raise motion_file_error(
@@ -278,7 +278,7 @@ def detect_outliers(
     return outliers
 
 
-def _remove_outliers(
+def remove_outliers(
     time: np.ndarray,
     values: np.ndarray,
     *,
@@ -331,7 +331,7 @@ def body_size(points: Mapping[str, np.ndarray]) -> float:
         return float(np.nanmedian(span)) if np.any(np.isfinite(span)) else math.nan
 
 
-def _check_body_size(size: float, motion: Motion) -> None:
+def check_body_size(size: float, motion: Motion) -> None:
     low, high = BODY_SIZE_RANGE_M
     if not math.isfinite(size) or low <= size <= high:
         return

@@ -16,10 +16,10 @@ from talos_sts.errors import ConfigError
 from talos_sts.motion.angles import (
     AngleConfig,
     SagittalPlane,
-    _quiet_nanmean,
-    _unit_rows,
-    _unwrap,
+    quiet_nanmean,
     sagittal_plane,
+    unit_rows,
+    unwrap_angles,
 )
 from talos_sts.motion.landmarks import (
     PELVIS_ORIENTATION,
@@ -89,9 +89,9 @@ def _harrington_hjc(motion: Motion, match: LandmarkMatch, side: str) -> np.ndarr
     rasi = match.position(motion, "right_asis")
     mid_psis = 0.5 * (match.position(motion, "left_psis") + match.position(motion, "right_psis"))
     origin = 0.5 * (lasi + rasi)
-    z = _unit_rows(rasi - lasi)
+    z = unit_rows(rasi - lasi)
     depth = origin - mid_psis
-    x = _unit_rows(depth - np.sum(depth * z, axis=1, keepdims=True) * z)
+    x = unit_rows(depth - np.sum(depth * z, axis=1, keepdims=True) * z)
     y = np.cross(z, x)
     width = np.linalg.norm(rasi - lasi, axis=1, keepdims=True)
     pd = np.linalg.norm(depth, axis=1, keepdims=True)
@@ -161,7 +161,7 @@ def compute_angles(
     else:
         trunk_top = np.full((n, 3), np.nan)
     has_trunk = trunk_source is not None and (bool(available_hips) or match.has("pelvis"))
-    trunk = _unwrap(plane.tilt(trunk_top - trunk_base)) if has_trunk else None
+    trunk = unwrap_angles(plane.tilt(trunk_top - trunk_base)) if has_trunk else None
 
     offset = math.radians(config.pelvis_tilt_offset_deg)
     results: dict[str, dict[str, np.ndarray | None]] = {}
@@ -185,13 +185,13 @@ def compute_angles(
                 raw = np.arctan2(foot @ plane.up, foot @ plane.forward)
                 pitch = raw - np.nanmedian(raw) if np.any(np.isfinite(raw)) else raw
                 notes.append(f"{side} ankle: foot pitch relative to its median (no heel)")
-            angles["ankle"] = _unwrap(shank + pitch)
+            angles["ankle"] = unwrap_angles(shank + pitch)
         if shank is not None and thigh is not None:
-            angles["knee"] = _unwrap(shank - thigh)
+            angles["knee"] = unwrap_angles(shank - thigh)
         if thigh is not None:
             pelvis_tilt, words = _pelvis_tilt(motion, match, plane, side, pelvis, trunk, offset)
             if pelvis_tilt is not None:
-                angles["hip"] = _unwrap(pelvis_tilt - thigh)
+                angles["hip"] = unwrap_angles(pelvis_tilt - thigh)
                 notes.append(f"{side} pelvis orientation: {words}")
         angles["trunk"] = trunk
         shoulder = match.position(motion, f"{side}_shoulder") if has(f"{side}_shoulder") else None
@@ -201,9 +201,9 @@ def compute_angles(
             plane.tilt(shoulder - elbow) if shoulder is not None and elbow is not None else None
         )
         if upper_arm is not None and trunk is not None:
-            angles["shoulder"] = _unwrap(trunk - upper_arm)
+            angles["shoulder"] = unwrap_angles(trunk - upper_arm)
         if upper_arm is not None and elbow is not None and wrist is not None:
-            angles["elbow"] = _unwrap(upper_arm - plane.tilt(elbow - wrist))
+            angles["elbow"] = unwrap_angles(upper_arm - plane.tilt(elbow - wrist))
         results[side] = angles
 
     for angle in ANGLE_NAMES:
@@ -253,7 +253,7 @@ def _pelvis_tilt(
         return tilt, "mid-PSIS -> mid-ASIS line" if len(alternative) == 4 else "PSIS -> ASIS line"
     if alternative is not None:
         spine = match.position(motion, "lower_spine") - pelvis
-        with _quiet_nanmean():
+        with quiet_nanmean():
             length = float(np.nanmedian(np.linalg.norm(spine, axis=1)))
         if math.isfinite(length) and length > 0.02:  # a spine joint on the hip joint tells nothing
             return plane.tilt(spine), "pelvis centre -> lower spine"

@@ -55,7 +55,7 @@ _PLACEHOLDERS: Final[dict[str, dict[str, str]]] = {
 
 # Candidate templates, best first. Joint centres come before surface markers because they
 # are where the segments really pivot; surface markers over the joint axis follow.
-_SIDED_TEMPLATES: Final[dict[str, tuple[str, ...]]] = {
+SIDED_TEMPLATES: Final[dict[str, tuple[str, ...]]] = {
     "toe": (
         "{S}Toe@joint",  # Motive bone: origin of the toe bone, the metatarsal heads
         "{Side}ToeBase",  # CMU / Mixamo BVH
@@ -230,7 +230,7 @@ _SIDED_TEMPLATES: Final[dict[str, tuple[str, ...]]] = {
 }
 
 
-_MIDLINE_DEFAULTS: Final[dict[str, tuple[str, ...]]] = {
+MIDLINE_DEFAULTS: Final[dict[str, tuple[str, ...]]] = {
     "pelvis": ("Hip@joint", "Hips", "Pelvis", "midHip", "Hip@marker"),
     "lower_spine": ("Ab@joint", "Spine", "L5", "S1"),
     "t10": ("T10", "TV10", "T8", "TV8", "T12", "TV12"),
@@ -242,7 +242,7 @@ _MIDLINE_DEFAULTS: Final[dict[str, tuple[str, ...]]] = {
 }
 
 
-def _expand(template: str, side: str) -> str:
+def expand_template(template: str, side: str) -> str:
     for placeholder, value in _PLACEHOLDERS[side].items():
         template = template.replace(placeholder, value)
     return template
@@ -257,9 +257,9 @@ def normalize_name(name: str) -> str:
     return "".join(ch for ch in base.lower() if ch not in _SEPARATORS)
 
 
-def _prefix(name: str) -> str:
+def subject_prefix(name: str) -> str:
     return name.rsplit(":", 1)[0] if ":" in name else ""
 
 
-def _normalize_prefix(prefix: str) -> str:
+def normalize_prefix(prefix: str) -> str:
     return "".join(ch for ch in prefix.lower() if ch not in _SEPARATORS + ":")

@@ -87,15 +87,15 @@ import numpy as np
 
 from talos_sts.errors import ConfigError, MotionFileError
 from talos_sts.motion.landmark_names import (
-    _MIDLINE_DEFAULTS,
-    _SIDED_TEMPLATES,
     LANDMARKS,
+    MIDLINE_DEFAULTS,
     SIDED_LANDMARKS,
+    SIDED_TEMPLATES,
     SIDES,
-    _expand,
-    _normalize_prefix,
-    _prefix,
+    expand_template,
     normalize_name,
+    normalize_prefix,
+    subject_prefix,
 )
 from talos_sts.motion.types import (
     ANGLE_NAMES,
@@ -229,11 +229,11 @@ class LandmarkMap:
             if key in SIDED_LANDMARKS:
                 for side in SIDES:
                     expanded.setdefault(f"{side}_{key}", []).extend(
-                        _expand(name, side) for name in names
+                        expand_template(name, side) for name in names
                     )
             elif key in LANDMARKS:
                 side = key.split("_", 1)[0] if key.split("_", 1)[0] in SIDES else "left"
-                expanded.setdefault(key, []).extend(_expand(name, side) for name in names)
+                expanded.setdefault(key, []).extend(expand_template(name, side) for name in names)
             else:
                 valid = ", ".join((*SIDED_LANDMARKS, *LANDMARKS))
                 raise ConfigError(f"unknown landmark {key!r}; valid: {valid}")
@@ -262,9 +262,9 @@ def default_landmark_map() -> LandmarkMap:
     """The built-in table (Motive, Plug-in Gait, OpenSim/OpenCap, OpenPose, CMU/Mixamo BVH)."""
     candidates: dict[str, tuple[str, ...]] = {}
     for side in SIDES:
-        for name, templates in _SIDED_TEMPLATES.items():
-            candidates[f"{side}_{name}"] = tuple(_expand(t, side) for t in templates)
-    candidates.update(_MIDLINE_DEFAULTS)
+        for name, templates in SIDED_TEMPLATES.items():
+            candidates[f"{side}_{name}"] = tuple(expand_template(t, side) for t in templates)
+    candidates.update(MIDLINE_DEFAULTS)
     return LandmarkMap(candidates)
 
 
@@ -400,10 +400,10 @@ def match_landmarks(
     index: dict[str, list[str]] = {}
     names = list(motion.points)
     if subject is not None:
-        wanted = _normalize_prefix(subject)
-        names = [name for name in names if _normalize_prefix(_prefix(name)) == wanted]
+        wanted = normalize_prefix(subject)
+        names = [name for name in names if normalize_prefix(subject_prefix(name)) == wanted]
         if not names:
-            prefixes = sorted({_prefix(n) for n in motion.points if _prefix(n)})
+            prefixes = sorted({subject_prefix(n) for n in motion.points if subject_prefix(n)})
             raise motion_file_error(
                 motion.source,
                 f"no point has the subject prefix {subject!r}; prefixes in the file: "
@@ -434,7 +434,7 @@ def match_landmarks(
                 if not valid:
                     chosen = []
                     break
-                if len({_prefix(n) for n in valid}) > 1:
+                if len({subject_prefix(n) for n in valid}) > 1:
                     raise motion_file_error(
                         motion.source,
                         f"landmark {landmark} matches points of several subjects: "

@@ -57,13 +57,13 @@ import numpy as np
 from talos_sts.errors import ConfigError, MotionFileError
 from talos_sts.motion.cleaning import (
     ProcessingConfig,
-    _check_body_size,
-    _remove_outliers,
-    _runs,
     body_size,
+    check_body_size,
     fill_gaps,
     lowpass,
+    remove_outliers,
     resample,
+    true_runs,
 )
 from talos_sts.motion.joint_angles import SagittalAngles, compute_angles
 from talos_sts.motion.landmarks import match_landmarks
@@ -191,7 +191,7 @@ def detect_cycles(
         upper = after[0][0] if after else n - 1
         peak = float(np.max(speed[leave : arrive + 1]))
         moving = speed > onset_fraction * peak
-        for start, stop in _runs(~moving):
+        for start, stop in true_runs(~moving):
             if start > 0 and stop < n and stop - start < pause_frames:
                 moving[start:stop] = True  # a short pause inside the movement
         onset = leave
@@ -312,11 +312,11 @@ def _process_motion(motion: Motion, config: ProcessingConfig) -> ProcessedDemo:
         )
     points = {name: motion.points[name] for name in used}
     size = body_size(points)
-    _check_body_size(size, motion)
+    check_body_size(size, motion)
     outliers: dict[str, tuple[float, ...]] = {}
     if math.isfinite(size):
         points = {
-            name: _remove_outliers(
+            name: remove_outliers(
                 motion.time,
                 xyz,
                 size=size,
@@ -386,7 +386,7 @@ def _process_angles(angles: JointAngles, config: ProcessingConfig) -> ProcessedD
     outliers: dict[str, tuple[float, ...]] = {}
     values = np.column_stack(
         [
-            _remove_outliers(
+            remove_outliers(
                 time,
                 angles.angle(name),
                 size=math.pi,

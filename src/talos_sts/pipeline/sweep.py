@@ -32,7 +32,7 @@ from typing import IO, Any
 
 from talos_sts.pipeline.sweep_grid import Cell, SweepPlan
 from talos_sts.pipeline.sweep_outputs import (
-    _atomic_write,
+    atomic_write,
     blank_row,
     csv_text,
     finished_meta,
@@ -41,11 +41,11 @@ from talos_sts.pipeline.sweep_outputs import (
     result_row,
 )
 from talos_sts.pipeline.sweep_ray import (
-    _reused_info,
     check_address,
     cluster_info,
     connect,
     resolve_address,
+    reused_info,
     run_cell,
 )
 
@@ -148,16 +148,16 @@ def run_sweep(
             info = cluster_info(address)
         else:
             check_address(address)
-            info = _reused_info(out, address)
+            info = reused_info(out, address)
         outcome.info = info
         out.mkdir(parents=True, exist_ok=True)
         token = uuid.uuid4().hex
         for cell in todo:
-            _atomic_write(out / cell.run_dir / ".driver-token", token)
+            atomic_write(out / cell.run_dir / ".driver-token", token)
         t_start = time.time()
 
         def write(final: bool = False, interrupted: bool = False) -> None:
-            _atomic_write(out / "sweep.csv", csv_text(outcome.rows, plan.grid))
+            atomic_write(out / "sweep.csv", csv_text(outcome.rows, plan.grid))
             info.update(
                 command=list(command),
                 config=plan.settings,
@@ -176,12 +176,12 @@ def run_sweep(
                     ),
                 },
             )
-            _atomic_write(out / "sweep.json", json.dumps(info, indent=2, default=str))
+            atomic_write(out / "sweep.json", json.dumps(info, indent=2, default=str))
             if final:
                 xkey = plot_sweep(outcome.rows, plan.grid, out / "sweep.png")
                 info["plot_x"] = xkey
-                _atomic_write(out / "sweep.json", json.dumps(info, indent=2, default=str))
-                _atomic_write(out / "index.html", index_html(outcome.rows, plan.grid, info))
+                atomic_write(out / "sweep.json", json.dumps(info, indent=2, default=str))
+                atomic_write(out / "index.html", index_html(outcome.rows, plan.grid, info))
 
         write()
         task = ray.remote(run_cell).options(
@@ -204,13 +204,13 @@ def run_sweep(
                         res = ray.get(ref)
                     except Exception as exc:  # RayTaskError, WorkerCrashedError, ...
                         row.update(status="failed", error=_error_text(exc))
-                        _atomic_write(out / cell.run_dir / "error.txt", f"{exc}\n")
+                        atomic_write(out / cell.run_dir / "error.txt", f"{exc}\n")
                     else:
                         folder = out / cell.run_dir
                         if res["files"] is not None:  # ran where this folder is not visible
                             for name, data in res["files"].items():
-                                _atomic_write(folder / name, data)
-                            _atomic_write(folder / "cell.json", json.dumps(res["meta"], indent=2))
+                                atomic_write(folder / name, data)
+                            atomic_write(folder / "cell.json", json.dumps(res["meta"], indent=2))
                         try:
                             row.update(result_row(out, cell, res["meta"], reused=False))
                         except (OSError, ValueError, KeyError, TypeError) as exc:

@@ -7,12 +7,11 @@ import csv
 import html
 import io
 import json
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 from talos_sts.config import parse_value
+from talos_sts.io import write_bytes
 from talos_sts.pipeline.sweep_grid import SEAT_FIELD, Cell
 
 RESULT_COLUMNS = (
@@ -38,7 +37,7 @@ RESULT_COLUMNS = (
 )
 
 
-def _same_file(path: Path, content: bytes) -> bool:
+def same_file(path: Path, content: bytes) -> bool:
     try:
         return path.read_bytes() == content
     except OSError:
@@ -48,31 +47,11 @@ def _same_file(path: Path, content: bytes) -> bool:
 # -- files ----------------------------------------------------------------------------------
 
 
-def _atomic_write(path: Path, data: str | bytes) -> None:
-    """Temporary file in the same folder, fsync, :func:`os.replace`, fsync of the folder: a
-    reader (or a crash) sees the old or the new file, never half of one."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp's 0600 would hide the table from other users
-        with os.fdopen(fd, "wb") as f:
-            f.write(data.encode() if isinstance(data, str) else data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    try:
-        dfd = os.open(path.parent, os.O_RDONLY)
-    except OSError:  # pragma: no cover - platforms without directory fds
-        return
-    try:
-        os.fsync(dfd)
-    finally:
-        os.close(dfd)
+def atomic_write(path: Path, data: str | bytes) -> None:
+    """Write ``data`` (text as UTF-8) with :func:`talos_sts.io.write_bytes`: temporary file
+    in the same folder, fsync, :func:`os.replace`, fsync of the folder, so a reader (or a
+    crash) sees the old or the new file, never half of one."""
+    write_bytes(path, data.encode() if isinstance(data, str) else data)
 
 
 def finished_meta(out: Path, cell: Cell) -> dict[str, Any] | None:

@@ -15,7 +15,7 @@ from typing import Any
 
 from talos_sts.errors import ConfigError
 from talos_sts.pipeline.sweep_grid import Cell
-from talos_sts.pipeline.sweep_outputs import _atomic_write, _same_file
+from talos_sts.pipeline.sweep_outputs import atomic_write, same_file
 
 # -- Ray: connecting, and the task ----------------------------------------------------------
 
@@ -92,7 +92,7 @@ def cluster_info(address: str) -> dict[str, Any]:
     }
 
 
-def _reused_info(out: Path, address: str) -> dict[str, Any]:
+def reused_info(out: Path, address: str) -> dict[str, Any]:
     """sweep.json's engine fields when every cell was reused and Ray was not started: the
     nodes and CPUs of the run that computed them, where its sweep.json says."""
     import ray
@@ -135,7 +135,7 @@ def run_cell(cell: Cell, out_dir: str, token: str) -> dict[str, Any]:
     folder = target if tmp is None else tmp
     nthread = _task_threads()
     motion, scratch = cell.motion, None
-    if cell.motion_file is not None and not _same_file(Path(cell.motion), cell.motion_file):
+    if cell.motion_file is not None and not same_file(Path(cell.motion), cell.motion_file):
         scratch = Path(tempfile.mkdtemp(prefix="talos-sts-motion-"))
         motion = str(scratch / Path(cell.motion).name)  # same name: the format is read from it
         Path(motion).write_bytes(cell.motion_file)
@@ -168,7 +168,7 @@ def run_cell(cell: Cell, out_dir: str, token: str) -> dict[str, Any]:
             "pid": os.getpid(),
         }
         if tmp is None:
-            _atomic_write(folder / "cell.json", json.dumps(meta, indent=2))
+            atomic_write(folder / "cell.json", json.dumps(meta, indent=2))
             return {"meta": meta, "files": None}
         files = {p.name: p.read_bytes() for p in tmp.iterdir() if p.is_file()}
         return {"meta": meta, "files": files}

@@ -16,7 +16,7 @@ from talos_sts.robot.scene import SceneConfig
 THIGH_RADIUS = 0.07  # [m] of the thigh capsules that rest on the seat
 
 
-def _segment_lengths(model: mujoco.MjModel) -> dict[str, float]:
+def segment_lengths(model: mujoco.MjModel) -> dict[str, float]:
     """Leg geometry [m] read off the compiled model at the zero pose (legs straight)."""
     d = mujoco.MjData(model)
     mujoco.mj_forward(model, d)
@@ -79,7 +79,7 @@ def standing_joint_targets(config: SceneConfig, ankle_offset: float = 0.0) -> di
     return {k: float(v) for k, v in sag.items()}
 
 
-def _balanced_ankle_offset(
+def balanced_ankle_offset(
     model: mujoco.MjModel, config: SceneConfig, arms: dict[str, float] | None = None
 ) -> float:
     """Ankle pitch [rad] that puts the standing centre of mass over the middle of the soles,

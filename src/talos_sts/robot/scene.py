@@ -60,8 +60,8 @@ FINGER_JOINT_SUFFIXES = (
 )
 
 # contype/conaffinity bits: the robot touches the world but never itself.
-_ROBOT_BITS = (2, 1)
-_WORLD_BITS = (1, 2)
+ROBOT_BITS = (2, 1)
+WORLD_BITS = (1, 2)
 
 # Joint-group gains. kp [N m/rad] is chosen so that the URDF effort limit is reached at a
 # tracking error of about 0.05-0.1 rad: stiff tracking, as TALOS's position mode, while the

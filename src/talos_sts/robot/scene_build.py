@@ -19,15 +19,15 @@ from talos_sts.robot.kinematics import (
     feet_fixed_qpos,
 )
 from talos_sts.robot.poses import (
-    _balanced_ankle_offset,
-    _segment_lengths,
+    balanced_ankle_offset,
     seated_joint_targets,
+    segment_lengths,
     standing_joint_targets,
 )
 from talos_sts.robot.scene import (
-    _ROBOT_BITS,
-    _WORLD_BITS,
     FINGER_JOINT_SUFFIXES,
+    ROBOT_BITS,
+    WORLD_BITS,
     SceneConfig,
     SensorSlice,
     TalosScene,
@@ -95,7 +95,7 @@ def _add_collision_primitives(spec: mujoco.MjSpec) -> None:
     def geom(body: str, name: str, **kw: object) -> None:
         g = spec.body(body).add_geom()
         g.name = name
-        g.contype, g.conaffinity = _ROBOT_BITS
+        g.contype, g.conaffinity = ROBOT_BITS
         g.group = 3
         g.rgba = [0.9, 0.4, 0.1, 0.4]
         for k, v in kw.items():
@@ -172,7 +172,7 @@ def build_scene(config: SceneConfig | None = None) -> TalosScene:
                 g.contype, g.conaffinity = 0, 0
                 g.group = 4  # hidden, kept so the mesh option shares one asset list
             else:
-                g.contype, g.conaffinity = _ROBOT_BITS
+                g.contype, g.conaffinity = ROBOT_BITS
                 g.group = 3
         else:
             g.group = 1
@@ -191,9 +191,9 @@ def build_scene(config: SceneConfig | None = None) -> TalosScene:
     sensors = _add_sensors(spec, helper)
 
     model = spec.compile()
-    legs = _segment_lengths(model)
+    legs = segment_lengths(model)
     seated_targets = seated_joint_targets(config, legs)
-    ankle_offset = _balanced_ankle_offset(model, config)
+    ankle_offset = balanced_ankle_offset(model, config)
     standing_targets = standing_joint_targets(config, ankle_offset)
     if config.pull_direction == "helper":
         # The hands are held: aim both arms at the helper's shoulders, seated and standing.
@@ -203,7 +203,7 @@ def build_scene(config: SceneConfig | None = None) -> TalosScene:
         for _ in range(2):
             standing_targets = aim_arms(model, standing_targets, h.shoulder_end_m)
             arms = {k: v for k, v in standing_targets.items() if k.startswith("arm_")}
-            ankle_offset = _balanced_ankle_offset(model, config, arms)
+            ankle_offset = balanced_ankle_offset(model, config, arms)
             standing_targets = {**standing_joint_targets(config, ankle_offset), **arms}
         standing_targets = aim_arms(model, standing_targets, h.shoulder_end_m)
     seated = feet_fixed_qpos(model, seated_targets)
@@ -300,7 +300,7 @@ def _add_world(spec: mujoco.MjSpec, config: SceneConfig) -> None:
     floor.type = mujoco.mjtGeom.mjGEOM_PLANE
     floor.size = [5, 5, 0.1]
     floor.material = "floor"
-    floor.contype, floor.conaffinity = _WORLD_BITS
+    floor.contype, floor.conaffinity = WORLD_BITS
     floor.friction = [config.friction, 0.005, 0.0001]
     light = world.add_light()
     light.pos = [0.5, -1.0, 3.0]
@@ -316,7 +316,7 @@ def _add_world(spec: mujoco.MjSpec, config: SceneConfig) -> None:
     seat.size = [config.seat_depth / 2, 0.25, thick / 2]
     seat.pos = [0, 0, config.seat_height - thick / 2]
     seat.rgba = [0.55, 0.35, 0.2, 1]
-    seat.contype, seat.conaffinity = _WORLD_BITS
+    seat.contype, seat.conaffinity = WORLD_BITS
     seat.friction = [config.friction, 0.005, 0.0001]
     for sx in (-1, 1):
         for sy in (-1, 1):
