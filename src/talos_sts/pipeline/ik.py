@@ -197,6 +197,33 @@ def solve_motion(
     data = conf.data
     mujoco.mj_kinematics(model, data)
     mujoco.mj_comPos(model, data)
+    lo_x, hi_x = _com_bounds(model, data, com_margin_m)
+    com_style = _style_com(scene, model, time, posture, posture_names)
+    goal = _com_goal(time, com_style, seat_off_s, lo_x, hi_x)
+    if com_goal_x is not None:
+        goal = np.asarray(com_goal_x, dtype=float).copy()
+    values, qpos, com_x, displacement, tilt = _track(
+        scene, conf, time, posture, posture_names, seat_off_s, goal, (lo_x, hi_x), iterations
+    )
+    return IkResult(
+        values,
+        qpos,
+        goal,
+        com_x,
+        float(seat_off_s),
+        (lo_x, hi_x),
+        displacement,
+        tilt,
+        _time.perf_counter() - started,
+        iterations,
+        np.asarray(time, dtype=float),
+    )
+
+
+def _com_bounds(
+    model: mujoco.MjModel, data: mujoco.MjData, com_margin_m: float
+) -> tuple[float, float]:
+    """The fore-aft range [m] the CoM may take: the soles' polygon less ``com_margin_m``."""
     poly = support_polygon(model, data)
     lo_x = float(poly[:, 0].min()) + com_margin_m
     hi_x = float(poly[:, 0].max()) - com_margin_m
@@ -205,15 +232,22 @@ def solve_motion(
             f"com_margin_m = {com_margin_m} m leaves no room on TALOS's soles "
             f"({poly[:, 0].max() - poly[:, 0].min():.3f} m long); choose a smaller margin"
         )
+    return lo_x, hi_x
+
+
+def _style_com(
+    scene: TalosScene,
+    model: mujoco.MjModel,
+    time: NDArray[np.float64],
+    posture: NDArray[np.float64],
+    posture_names: tuple[str, ...],
+) -> NDArray[np.float64]:
+    """The angle mapping's own CoM path (feet fixed), the style the goal starts from (T,)."""
+    from talos_sts.robot.kinematics import feet_fixed_qpos
+
     base = model.body("base_link").id
     names = scene.joint_names
     jidx = {n: scene.joint_index(n) for n in names}
-    qadr = {n: int(model.jnt_qposadr[model.joint(n).id]) for n in names}
-    dadr = {n: int(model.jnt_dofadr[model.joint(n).id]) for n in names}
-
-    # The angle mapping's own CoM path (feet fixed), the style the goal starts from.
-    from talos_sts.robot.kinematics import feet_fixed_qpos
-
     seated_targets = scene.targets_of(scene.seated_qpos)
     com_style = np.empty(time.size)
     d2 = mujoco.MjData(model)
@@ -224,6 +258,18 @@ def solve_motion(
         mujoco.mj_kinematics(model, d2)
         mujoco.mj_comPos(model, d2)
         com_style[k] = d2.subtree_com[base][0]
+    return com_style
+
+
+def _com_goal(
+    time: NDArray[np.float64],
+    com_style: NDArray[np.float64],
+    seat_off_s: float,
+    lo_x: float,
+    hi_x: float,
+) -> NDArray[np.float64]:
+    """The CoM goal from the style (module doc): over the soles from seat-off, eased onto them
+    before it, and only ever forward while seated."""
     k_so = int(np.searchsorted(time, seat_off_s))
     k_so = min(max(k_so, 0), time.size - 1)
     goal = np.clip(com_style, None, hi_x)
@@ -239,9 +285,17 @@ def solve_motion(
     # with TALOS's thighs pinned on the seat would lean the trunk back and unload the feet,
     # and TALOS would rock back on the seat.
     goal[~after] = np.maximum.accumulate(goal[~after])
+    return goal
 
-    if com_goal_x is not None:
-        goal = np.asarray(com_goal_x, dtype=float).copy()
+
+def _ik_tasks(
+    scene: TalosScene, conf: Any
+) -> tuple[dict[str, Any], list[Any], Any, Any, list[Any]]:
+    """mink's tasks, set at the seated configuration ``conf``: (feet by side, hips, CoM,
+    posture, limits). The helper holds the arms where there is one."""
+    import mink
+
+    model = conf.model
     feet = {}
     for side in SIDES:
         task = mink.FrameTask(f"sole_{side}", "site", FOOT_COST, FOOT_COST)
@@ -255,14 +309,36 @@ def solve_motion(
     com = mink.ComTask(cost=np.array([COM_COST, COM_COST, 0.0]))
     cost = np.zeros(model.nv)
     held = set(_HELD)
-    arms_held = scene.has_helper
-    if arms_held:
+    if scene.has_helper:
         held |= set(ARM_JOINTS)
-    for n in names:
-        cost[dadr[n]] = HELD_COST if n in held else POSTURE_COST
+    for n in scene.joint_names:
+        cost[int(model.jnt_dofadr[model.joint(n).id])] = HELD_COST if n in held else POSTURE_COST
     posture_task = mink.PostureTask(model, cost=cost)
     limits = [mink.ConfigurationLimit(model)]
+    return feet, hips, com, posture_task, limits
 
+
+def _track(
+    scene: TalosScene,
+    conf: Any,
+    time: NDArray[np.float64],
+    posture: NDArray[np.float64],
+    posture_names: tuple[str, ...],
+    seat_off_s: float,
+    goal: NDArray[np.float64],
+    com_range: tuple[float, float],
+    iterations: int,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], float, float]:
+    """Follow the posture and the CoM ``goal`` frame by frame from ``conf`` (seated): (joint
+    values (T, J), qpos (T, nq), CoM x (T,), sole displacement [m], sole tilt [rad])."""
+    import mink
+
+    model, data = conf.model, conf.data
+    base = model.body("base_link").id
+    names = scene.joint_names
+    qadr = {n: int(model.jnt_qposadr[model.joint(n).id]) for n in names}
+    feet, hips, com, posture_task, limits = _ik_tasks(scene, conf)
+    arms_held = scene.has_helper
     soles0 = {s: (data.site(f"sole_{s}").xpos.copy()) for s in SIDES}
     displacement, tilt = 0.0, 0.0
     values = np.empty((time.size, len(names)))
@@ -295,20 +371,8 @@ def solve_motion(
             displacement = max(displacement, float(np.linalg.norm(site.xpos - soles0[side])))
             tilt = max(tilt, float(math.acos(np.clip(site.xmat[8], -1.0, 1.0))))
         if time[k] >= seat_off_s and abs(com_x[k] - goal[k]) > COM_TOLERANCE_M:
-            raise _cannot_follow(model, data, time[k], seat_off_s, com_x[k], goal[k], (lo_x, hi_x))
-    return IkResult(
-        values,
-        qpos,
-        goal,
-        com_x,
-        float(seat_off_s),
-        (lo_x, hi_x),
-        displacement,
-        tilt,
-        _time.perf_counter() - started,
-        iterations,
-        np.asarray(time, dtype=float),
-    )
+            raise _cannot_follow(model, data, time[k], seat_off_s, com_x[k], goal[k], com_range)
+    return values, qpos, com_x, displacement, tilt
 
 
 def _cannot_follow(
