@@ -44,7 +44,13 @@ from talos_sts.motion.synthetic import (
     regenerate_demo,
 )
 from talos_sts.motion.trc import read_trc, write_trc
-from talos_sts.motion.types import ANGLE_NAMES, JointAngles, Motion, motion_file_error
+from talos_sts.motion.types import (
+    ANGLE_NAMES,
+    JointAngles,
+    Motion,
+    existing_file,
+    motion_file_error,
+)
 
 log = logging.getLogger(__name__)
 
@@ -59,9 +65,7 @@ def detect_format(path: Path | str) -> str:
     Raises:
         MotionFileError: the file does not exist or looks like none of the formats.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise motion_file_error(path, "no such file", "Check the path")
+    path = existing_file(path)
     with path.open("rb") as handle:
         head = handle.read(4096)
     suffix = path.suffix.lower()

@@ -23,7 +23,13 @@ from typing import Final
 
 import numpy as np
 
-from talos_sts.motion.types import ANGLE_NAMES, JointAngles, motion_file_error, read_text
+from talos_sts.motion.types import (
+    ANGLE_NAMES,
+    JointAngles,
+    existing_file,
+    motion_file_error,
+    read_text,
+)
 
 log = logging.getLogger(__name__)
 
@@ -87,9 +93,7 @@ def read_angles_csv(path: Path | str, *, radians: bool = False) -> JointAngles:
             that is not a number, an angle column without any value, or time that does not
             increase.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise motion_file_error(path, "no such file", "Check the path")
+    path = existing_file(path)
     text = read_text(path, "angles CSV", "Write the angles as a text CSV (time,ankle,knee,...)")
     lines = [line for line in text.splitlines() if line.strip()]
     if not lines:

@@ -30,7 +30,7 @@ from typing import Final
 
 import numpy as np
 
-from talos_sts.motion.types import Motion, motion_file_error, read_text
+from talos_sts.motion.types import Motion, existing_file, motion_file_error, read_text
 
 log = logging.getLogger(__name__)
 
@@ -223,11 +223,40 @@ def read_bvh(path: Path | str, *, scale: float | str = 0.01) -> Motion:
             frame lines than ``Frames:`` (truncated), or a frame line of the wrong length.
             More frame lines than ``Frames:`` are all read, with a logged warning.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise motion_file_error(path, "no such file", "Check the path")
+    path = existing_file(path)
     text = read_text(path, "BVH", _FIX)
     lines = text.splitlines()
+    motion_line, joints = _sections(path, lines)
+    n_channels = sum(len(joint.channels) for joint in joints)
+    values, frame_time = _frames(path, lines, motion_line, n_channels)
+    n_frames = values.shape[0]
+    rest_height = _rest_height(joints)
+    scale_m, units = _scale(path, scale, rest_height)
+    height = _checked_height(path, rest_height, scale_m)
+    positions = _forward_kinematics(joints, values)
+    points = {name: xyz * scale_m for name, xyz in positions.items()}
+    time = np.arange(n_frames, dtype=float) * frame_time
+    log.info("%s: %d frames at %.3f Hz, %d joints", path, n_frames, 1.0 / frame_time, len(joints))
+    return Motion(
+        time=time,
+        frame_rate=1.0 / frame_time,
+        points=points,
+        units=units,
+        source=path,
+        format="bvh",
+        up_axis="+y",
+        axes_note="BVH convention: Y up; joint positions from forward kinematics",
+        kinds=dict.fromkeys(points, "joint"),
+        metadata={
+            "scale_m_per_unit": f"{scale_m:.8g}",
+            "rest_height_m": f"{height:.4f}",
+            "root": joints[0].name,
+        },
+    )
+
+
+def _sections(path: Path, lines: list[str]) -> tuple[int, list[_Joint]]:
+    """(index of the MOTION line, the HIERARCHY's joints)."""
     first = next((line.strip() for line in lines if line.strip()), "")
     if first != "HIERARCHY":
         raise motion_file_error(
@@ -245,23 +274,29 @@ def read_bvh(path: Path | str, *, scale: float | str = 0.01) -> Motion:
         )
     start = next(k for k, line in enumerate(lines) if line.strip() == "HIERARCHY")
     joints = _parse_hierarchy(lines[start + 1 : motion_line], path)
-    n_channels = sum(len(joint.channels) for joint in joints)
+    return motion_line, joints
 
-    def header_value(offset: int, label: str) -> float:
-        index = motion_line + offset
-        if index >= len(lines) or not lines[index].strip().startswith(label):
-            raise motion_file_error(
-                path, f"line {index + 1} should be '{label} ...' after MOTION", _FIX
-            )
-        try:
-            return float(lines[index].split(":", 1)[1])
-        except (IndexError, ValueError):
-            raise motion_file_error(
-                path, f"line {index + 1}: cannot read the number in {lines[index]!r}", _FIX
-            ) from None
 
-    n_frames = int(header_value(1, "Frames:"))
-    frame_time = header_value(2, "Frame Time:")
+def _header_value(path: Path, lines: list[str], motion_line: int, offset: int, label: str) -> float:
+    index = motion_line + offset
+    if index >= len(lines) or not lines[index].strip().startswith(label):
+        raise motion_file_error(
+            path, f"line {index + 1} should be '{label} ...' after MOTION", _FIX
+        )
+    try:
+        return float(lines[index].split(":", 1)[1])
+    except (IndexError, ValueError):
+        raise motion_file_error(
+            path, f"line {index + 1}: cannot read the number in {lines[index]!r}", _FIX
+        ) from None
+
+
+def _frames(
+    path: Path, lines: list[str], motion_line: int, n_channels: int
+) -> tuple[np.ndarray, float]:
+    """(channel values (T, channels) of every frame line, frame time [s])."""
+    n_frames = int(_header_value(path, lines, motion_line, 1, "Frames:"))
+    frame_time = _header_value(path, lines, motion_line, 2, "Frame Time:")
     if n_frames <= 0:
         raise motion_file_error(
             path, f"'Frames: {n_frames}': the file holds no motion", "Export a clip with frames"
@@ -309,16 +344,25 @@ def read_bvh(path: Path | str, *, scale: float | str = 0.01) -> Motion:
             raise motion_file_error(
                 path, f"frame {index + 1} holds a value that is not a number", _FIX
             ) from None
+    return values, frame_time
 
-    rest_height = _rest_height(joints)
+
+def _likeliest_unit(rest_height: float) -> tuple[str, float]:
+    """The (unit name, metres per unit) of :data:`SCALE_CANDIDATES` that makes the rest pose
+    closest to 1.7 m tall."""
+    return min(
+        SCALE_CANDIDATES.items(), key=lambda item: abs(math.log(rest_height * item[1] / 1.7))
+    )
+
+
+def _scale(path: Path, scale: float | str, rest_height: float) -> tuple[float, str]:
+    """(metres per file unit, the units' description) for :func:`read_bvh`'s ``scale``."""
     if isinstance(scale, str):
         if scale != "auto":
             raise motion_file_error(
                 path, f"scale {scale!r} is not a number or 'auto'", "Pass scale=0.01 or 'auto'"
             )
-        unit_name, scale_m = min(
-            SCALE_CANDIDATES.items(), key=lambda item: abs(math.log(rest_height * item[1] / 1.7))
-        )
+        unit_name, scale_m = _likeliest_unit(rest_height)
         units = f"{unit_name} (chosen by scale='auto', {scale_m:g} m per unit)"
     else:
         scale_m = float(scale)
@@ -328,12 +372,15 @@ def read_bvh(path: Path | str, *, scale: float | str = 0.01) -> Motion:
             )
         unit_name = next((n for n, v in SCALE_CANDIDATES.items() if math.isclose(v, scale_m)), "")
         units = f"{unit_name or 'file units'} ({scale_m:g} m per unit)"
+    return scale_m, units
+
+
+def _checked_height(path: Path, rest_height: float, scale_m: float) -> float:
+    """The rest pose's height [m]; an implausible one is logged with the likelier scale."""
     height = rest_height * scale_m
     low, high = _PLAUSIBLE_HEIGHT_M
     if not low <= height <= high:
-        suggestion = min(
-            SCALE_CANDIDATES.items(), key=lambda item: abs(math.log(rest_height * item[1] / 1.7))
-        )
+        suggestion = _likeliest_unit(rest_height)
         log.warning(
             "%s: the rest pose is %.2f m tall at %g m per unit; scale=%g (%s) would make it %.2f m",
             path,
@@ -343,23 +390,4 @@ def read_bvh(path: Path | str, *, scale: float | str = 0.01) -> Motion:
             suggestion[0],
             rest_height * suggestion[1],
         )
-    positions = _forward_kinematics(joints, values)
-    points = {name: xyz * scale_m for name, xyz in positions.items()}
-    time = np.arange(n_frames, dtype=float) * frame_time
-    log.info("%s: %d frames at %.3f Hz, %d joints", path, n_frames, 1.0 / frame_time, len(joints))
-    return Motion(
-        time=time,
-        frame_rate=1.0 / frame_time,
-        points=points,
-        units=units,
-        source=path,
-        format="bvh",
-        up_axis="+y",
-        axes_note="BVH convention: Y up; joint positions from forward kinematics",
-        kinds=dict.fromkeys(points, "joint"),
-        metadata={
-            "scale_m_per_unit": f"{scale_m:.8g}",
-            "rest_height_m": f"{height:.4f}",
-            "root": joints[0].name,
-        },
-    )
+    return height

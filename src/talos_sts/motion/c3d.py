@@ -22,7 +22,13 @@ import ezc3d
 import numpy as np
 
 from talos_sts.errors import MotionFileError
-from talos_sts.motion.types import Motion, check_points_seen, length_scale, motion_file_error
+from talos_sts.motion.types import (
+    Motion,
+    check_points_seen,
+    existing_file,
+    length_scale,
+    motion_file_error,
+)
 
 log = logging.getLogger(__name__)
 
@@ -233,55 +239,11 @@ def read_c3d(path: Path | str) -> Motion:
         MotionFileError: not a C3D file, truncated, no points, no frames, an unknown unit, or
             no point with any valid sample.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise motion_file_error(path, "no such file", "Check the path")
-    with path.open("rb") as handle:
-        magic = handle.read(2)
-    if len(magic) < 2 or magic[1] != 0x50:
-        raise motion_file_error(
-            path,
-            "not a C3D file (byte 2 of the header block must be 0x50)",
-            "Pass the right file, or the right format: 'motive-csv', 'trc', 'bvh' or 'angles-csv'",
-        )
-    expected = _expected_size(path)
-    contents = path.read_bytes()
-    endian = ">" if contents[(contents[0] - 1) * 512 + 3] == 86 else "<"
-    _check_sizes(path, contents, endian, _check_parameters(path, contents, endian))
-    actual = path.stat().st_size
-    if expected is not None and actual < expected:
-        raise motion_file_error(
-            path,
-            f"the file is truncated: its header announces {expected} bytes, it holds {actual}",
-            _FIX_EXPORT,
-        )
-    try:
-        c3d = ezc3d.c3d(str(path), extract_forceplat_data=False)
-    except Exception as exc:  # ezc3d raises bare RuntimeError/OSError with its own text
-        raise motion_file_error(path, f"ezc3d cannot read it ({exc})", _FIX_EXPORT) from exc
-
+    path = existing_file(path)
+    c3d = _open_checked(path)
     point_group: dict[str, Any] = c3d["parameters"]["POINT"]
-    data = np.asarray(c3d["data"]["points"], dtype=float)  # (4, N, T)
-    labels = _labels(point_group)
-    if data.ndim != 3 or data.shape[1] == 0:
-        raise motion_file_error(
-            path, "the file holds no 3-D points", "Export the trial with its marker trajectories"
-        )
-    n_points, n_frames = data.shape[1], data.shape[2]
-    if n_frames == 0:
-        raise motion_file_error(
-            path, "the file holds no frames", "Export a trial range that contains frames"
-        )
-    if len(labels) < n_points:
-        log.warning("%s: %d points but %d labels; naming the rest", path, n_points, len(labels))
-        labels += [f"point{k + 1}" for k in range(len(labels), n_points)]
-
-    residuals = c3d["data"]["meta_points"].get("residuals")
-    xyz = np.transpose(data[:3], (2, 1, 0)).copy()  # (T, N, 3)
-    if residuals is not None:
-        residual = np.asarray(residuals, dtype=float)[0].T  # (T, N)
-        xyz[residual < 0.0] = np.nan
-
+    xyz, labels = _positions(path, c3d, point_group)
+    n_frames = xyz.shape[0]
     units_value = _param(point_group, "UNITS")
     units = str(units_value[0]).strip() if units_value else ""
     if not units:
@@ -291,30 +253,7 @@ def read_c3d(path: Path | str) -> Motion:
     rate_value = _param(point_group, "RATE")
     rate = float(rate_value[0]) if rate_value else float(c3d["header"]["points"]["frame_rate"])
 
-    skip: set[str] = set()
-    for group_name in _NOT_POSITIONS:
-        for label in _param(point_group, group_name) or []:
-            skip.add(str(label).strip())
-    points: dict[str, np.ndarray] = {}
-    for index, label in enumerate(labels[:n_points]):
-        if label in skip or not label:
-            continue
-        name = label
-        suffix = 2
-        while name in points:
-            name = f"{label}#{suffix}"
-            suffix += 1
-        points[name] = xyz[:, index, :] * scale
-    if not points:
-        raise motion_file_error(
-            path,
-            "every point is a model output (angles, forces, moments...), none is a position",
-            "Export the marker trajectories too",
-        )
-    check_points_seen(
-        path, points, "point", "Check that the trial was reconstructed and labeled before export"
-    )
-
+    points = _named_points(path, point_group, labels, xyz, scale)
     up_value = _param(point_group, "Y_SCREEN")
     up_axis = str(up_value[0]).strip().lower() if up_value else None
     if up_axis not in ("+x", "-x", "+y", "-y", "+z", "-z"):
@@ -341,6 +280,94 @@ def read_c3d(path: Path | str) -> Motion:
         ),
         metadata=metadata,
     )
+
+
+def _open_checked(path: Path) -> Any:
+    """The file opened by ezc3d, once its header, parameters and size have been checked (so
+    that a damaged file is refused with a message, not read as garbage)."""
+    with path.open("rb") as handle:
+        magic = handle.read(2)
+    if len(magic) < 2 or magic[1] != 0x50:
+        raise motion_file_error(
+            path,
+            "not a C3D file (byte 2 of the header block must be 0x50)",
+            "Pass the right file, or the right format: 'motive-csv', 'trc', 'bvh' or 'angles-csv'",
+        )
+    expected = _expected_size(path)
+    contents = path.read_bytes()
+    endian = ">" if contents[(contents[0] - 1) * 512 + 3] == 86 else "<"
+    _check_sizes(path, contents, endian, _check_parameters(path, contents, endian))
+    actual = path.stat().st_size
+    if expected is not None and actual < expected:
+        raise motion_file_error(
+            path,
+            f"the file is truncated: its header announces {expected} bytes, it holds {actual}",
+            _FIX_EXPORT,
+        )
+    try:
+        c3d = ezc3d.c3d(str(path), extract_forceplat_data=False)
+    except Exception as exc:  # ezc3d raises bare RuntimeError/OSError with its own text
+        raise motion_file_error(path, f"ezc3d cannot read it ({exc})", _FIX_EXPORT) from exc
+    return c3d
+
+
+def _positions(path: Path, c3d: Any, point_group: dict[str, Any]) -> tuple[np.ndarray, list[str]]:
+    """(positions (T, N, 3) in file units, NaN where the residual marks a gap; a label for
+    each point)."""
+    data = np.asarray(c3d["data"]["points"], dtype=float)  # (4, N, T)
+    labels = _labels(point_group)
+    if data.ndim != 3 or data.shape[1] == 0:
+        raise motion_file_error(
+            path, "the file holds no 3-D points", "Export the trial with its marker trajectories"
+        )
+    n_points, n_frames = data.shape[1], data.shape[2]
+    if n_frames == 0:
+        raise motion_file_error(
+            path, "the file holds no frames", "Export a trial range that contains frames"
+        )
+    if len(labels) < n_points:
+        log.warning("%s: %d points but %d labels; naming the rest", path, n_points, len(labels))
+        labels += [f"point{k + 1}" for k in range(len(labels), n_points)]
+
+    residuals = c3d["data"]["meta_points"].get("residuals")
+    xyz = np.transpose(data[:3], (2, 1, 0)).copy()  # (T, N, 3)
+    if residuals is not None:
+        residual = np.asarray(residuals, dtype=float)[0].T  # (T, N)
+        xyz[residual < 0.0] = np.nan
+
+    return xyz, labels
+
+
+def _named_points(
+    path: Path, point_group: dict[str, Any], labels: list[str], xyz: np.ndarray, scale: float
+) -> dict[str, np.ndarray]:
+    """Name -> (T, 3) positions [m], model outputs (angles, forces...) left out and repeated
+    labels numbered."""
+    n_points = xyz.shape[1]
+    skip: set[str] = set()
+    for group_name in _NOT_POSITIONS:
+        for label in _param(point_group, group_name) or []:
+            skip.add(str(label).strip())
+    points: dict[str, np.ndarray] = {}
+    for index, label in enumerate(labels[:n_points]):
+        if label in skip or not label:
+            continue
+        name = label
+        suffix = 2
+        while name in points:
+            name = f"{label}#{suffix}"
+            suffix += 1
+        points[name] = xyz[:, index, :] * scale
+    if not points:
+        raise motion_file_error(
+            path,
+            "every point is a model output (angles, forces, moments...), none is a position",
+            "Export the marker trajectories too",
+        )
+    check_points_seen(
+        path, points, "point", "Check that the trial was reconstructed and labeled before export"
+    )
+    return points
 
 
 def write_c3d(path: Path | str, motion: Motion, *, units: str = "mm") -> Path:

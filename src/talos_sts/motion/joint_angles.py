@@ -134,6 +134,35 @@ def compute_angles(
         match = match_landmarks(motion, config.landmarks, subject=config.subject)
     plane = sagittal_plane(motion, match, config)
     notes: list[str] = [f"up {plane.up_source}", f"forward from {plane.forward_source}"]
+    hips, pelvis, trunk_top, trunk = _pelvis_and_trunk(motion, match, plane, notes)
+    offset = math.radians(config.pelvis_tilt_offset_deg)
+    results = {
+        side: _side_angles(motion, match, plane, side, hips[side], pelvis, trunk, offset, notes)
+        for side in SIDES
+    }
+
+    for angle in ANGLE_NAMES:
+        if all(results[side][angle] is None for side in SIDES):
+            raise match.missing_error(angle)
+    for note in notes:
+        log.debug("%s: %s", motion.source, note)
+    return SagittalAngles(
+        time=motion.time,
+        left=MappingProxyType(results["left"]),
+        right=MappingProxyType(results["right"]),
+        plane=plane,
+        match=match,
+        pelvis=pelvis,
+        trunk_top=trunk_top,
+        notes=tuple(notes),
+    )
+
+
+def _pelvis_and_trunk(
+    motion: Motion, match: LandmarkMatch, plane: SagittalPlane, notes: list[str]
+) -> tuple[dict[str, tuple[np.ndarray, str] | None], np.ndarray, np.ndarray, np.ndarray | None]:
+    """(side -> hip joint centre and how it was found, pelvis (T, 3), trunk top (T, 3), trunk
+    tilt (T,) or None); what was used is appended to ``notes``."""
     n = motion.n_frames
 
     hips = {side: hip_joint_centre(motion, match, side) for side in SIDES}
@@ -162,65 +191,57 @@ def compute_angles(
         trunk_top = np.full((n, 3), np.nan)
     has_trunk = trunk_source is not None and (bool(available_hips) or match.has("pelvis"))
     trunk = unwrap_angles(plane.tilt(trunk_top - trunk_base)) if has_trunk else None
+    return hips, pelvis, trunk_top, trunk
 
-    offset = math.radians(config.pelvis_tilt_offset_deg)
-    results: dict[str, dict[str, np.ndarray | None]] = {}
-    for side in SIDES:
-        angles: dict[str, np.ndarray | None] = dict.fromkeys(ANGLE_NAMES)
-        has = match.has
-        knee = match.position(motion, f"{side}_knee") if has(f"{side}_knee") else None
-        ankle = match.position(motion, f"{side}_ankle") if has(f"{side}_ankle") else None
-        hip_entry = hips[side]
-        hip = hip_entry[0] if hip_entry is not None else None
-        shank = plane.tilt(knee - ankle) if knee is not None and ankle is not None else None
-        thigh = plane.tilt(hip - knee) if hip is not None and knee is not None else None
 
-        if shank is not None and ankle is not None and has(f"{side}_toe"):
-            toe = match.position(motion, f"{side}_toe")
-            if has(f"{side}_heel"):
-                foot = toe - match.position(motion, f"{side}_heel")
-                pitch = np.arctan2(foot @ plane.up, foot @ plane.forward)
-            else:
-                foot = toe - ankle
-                raw = np.arctan2(foot @ plane.up, foot @ plane.forward)
-                pitch = raw - np.nanmedian(raw) if np.any(np.isfinite(raw)) else raw
-                notes.append(f"{side} ankle: foot pitch relative to its median (no heel)")
-            angles["ankle"] = unwrap_angles(shank + pitch)
-        if shank is not None and thigh is not None:
-            angles["knee"] = unwrap_angles(shank - thigh)
-        if thigh is not None:
-            pelvis_tilt, words = _pelvis_tilt(motion, match, plane, side, pelvis, trunk, offset)
-            if pelvis_tilt is not None:
-                angles["hip"] = unwrap_angles(pelvis_tilt - thigh)
-                notes.append(f"{side} pelvis orientation: {words}")
-        angles["trunk"] = trunk
-        shoulder = match.position(motion, f"{side}_shoulder") if has(f"{side}_shoulder") else None
-        elbow = match.position(motion, f"{side}_elbow") if has(f"{side}_elbow") else None
-        wrist = match.position(motion, f"{side}_wrist") if has(f"{side}_wrist") else None
-        upper_arm = (
-            plane.tilt(shoulder - elbow) if shoulder is not None and elbow is not None else None
-        )
-        if upper_arm is not None and trunk is not None:
-            angles["shoulder"] = unwrap_angles(trunk - upper_arm)
-        if upper_arm is not None and elbow is not None and wrist is not None:
-            angles["elbow"] = unwrap_angles(upper_arm - plane.tilt(elbow - wrist))
-        results[side] = angles
+def _side_angles(
+    motion: Motion,
+    match: LandmarkMatch,
+    plane: SagittalPlane,
+    side: str,
+    hip_entry: tuple[np.ndarray, str] | None,
+    pelvis: np.ndarray,
+    trunk: np.ndarray | None,
+    offset: float,
+    notes: list[str],
+) -> dict[str, np.ndarray | None]:
+    """One side's angles (None where its landmarks are missing)."""
+    angles: dict[str, np.ndarray | None] = dict.fromkeys(ANGLE_NAMES)
+    has = match.has
+    knee = match.position(motion, f"{side}_knee") if has(f"{side}_knee") else None
+    ankle = match.position(motion, f"{side}_ankle") if has(f"{side}_ankle") else None
+    hip = hip_entry[0] if hip_entry is not None else None
+    shank = plane.tilt(knee - ankle) if knee is not None and ankle is not None else None
+    thigh = plane.tilt(hip - knee) if hip is not None and knee is not None else None
 
-    for angle in ANGLE_NAMES:
-        if all(results[side][angle] is None for side in SIDES):
-            raise match.missing_error(angle)
-    for note in notes:
-        log.debug("%s: %s", motion.source, note)
-    return SagittalAngles(
-        time=motion.time,
-        left=MappingProxyType(results["left"]),
-        right=MappingProxyType(results["right"]),
-        plane=plane,
-        match=match,
-        pelvis=pelvis,
-        trunk_top=trunk_top,
-        notes=tuple(notes),
-    )
+    if shank is not None and ankle is not None and has(f"{side}_toe"):
+        toe = match.position(motion, f"{side}_toe")
+        if has(f"{side}_heel"):
+            foot = toe - match.position(motion, f"{side}_heel")
+            pitch = np.arctan2(foot @ plane.up, foot @ plane.forward)
+        else:
+            foot = toe - ankle
+            raw = np.arctan2(foot @ plane.up, foot @ plane.forward)
+            pitch = raw - np.nanmedian(raw) if np.any(np.isfinite(raw)) else raw
+            notes.append(f"{side} ankle: foot pitch relative to its median (no heel)")
+        angles["ankle"] = unwrap_angles(shank + pitch)
+    if shank is not None and thigh is not None:
+        angles["knee"] = unwrap_angles(shank - thigh)
+    if thigh is not None:
+        pelvis_tilt, words = _pelvis_tilt(motion, match, plane, side, pelvis, trunk, offset)
+        if pelvis_tilt is not None:
+            angles["hip"] = unwrap_angles(pelvis_tilt - thigh)
+            notes.append(f"{side} pelvis orientation: {words}")
+    angles["trunk"] = trunk
+    shoulder = match.position(motion, f"{side}_shoulder") if has(f"{side}_shoulder") else None
+    elbow = match.position(motion, f"{side}_elbow") if has(f"{side}_elbow") else None
+    wrist = match.position(motion, f"{side}_wrist") if has(f"{side}_wrist") else None
+    upper_arm = plane.tilt(shoulder - elbow) if shoulder is not None and elbow is not None else None
+    if upper_arm is not None and trunk is not None:
+        angles["shoulder"] = unwrap_angles(trunk - upper_arm)
+    if upper_arm is not None and elbow is not None and wrist is not None:
+        angles["elbow"] = unwrap_angles(upper_arm - plane.tilt(elbow - wrist))
+    return angles
 
 
 def _pelvis_tilt(

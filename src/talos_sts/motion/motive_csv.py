@@ -42,6 +42,7 @@ import numpy as np
 from talos_sts.motion.types import (
     Motion,
     check_points_seen,
+    existing_file,
     length_scale,
     motion_file_error,
     number_table,
@@ -102,9 +103,75 @@ def read_motive_csv(path: Path | str, *, unlabeled: bool = False) -> Motion:
             columns, no frames, a truncated last row, a non-numeric cell, or no point with
             any data.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise motion_file_error(path, "no such file", "Check the path")
+    path = existing_file(path)
+    rows = _csv_rows(path)
+    fields = _header_fields(rows[0])
+    labelled, axis_row_index, axis_row, component_row = _header_rows(path, rows)
+    width = len(axis_row)
+    complete = _position_columns(path, labelled, axis_row, component_row, unlabeled)
+    data_rows = _frame_rows(path, rows, axis_row_index, complete, fields, width)
+    table = _frame_table(path, data_rows, width, axis_row_index)
+    time = table[:, 1]
+    units = fields.get("Length Units")
+    if units is None:
+        units = "Meters"
+        log.warning("%s: no 'Length Units' in the header, assuming Motive's default Meters", path)
+    scale = length_scale(units, path)
+    points, kinds = _points(complete, table, scale)
+    check_points_seen(
+        path, points, "point", "Check that the take was reconstructed and labeled before export"
+    )
+
+    _drop_relative_bones(path, fields, points, kinds)
+    rate = _frame_rate(path, fields, time)
+    metadata = {
+        key: value
+        for key, value in fields.items()
+        if key in ("Format Version", "Take Name", "Capture Start Time", "Rotation Type")
+    }
+    metadata["first_frame"] = str(int(table[0, 0])) if math.isfinite(table[0, 0]) else ""
+    log.info("%s: %d frames at %.3f Hz, %d points (%s)", path, time.size, rate, len(points), units)
+    return Motion(
+        time=time,
+        frame_rate=rate,
+        points=points,
+        units=units,
+        source=path,
+        format="motive-csv",
+        up_axis=None,
+        axes_note=(
+            "Motive's default axes are Y up with a right-handed frame; the CSV does not say "
+            "whether the exporter changed them"
+        ),
+        kinds=kinds,
+        metadata=metadata,
+    )
+
+
+def _frame_table(
+    path: Path, data_rows: list[list[str]], width: int, axis_row_index: int
+) -> np.ndarray:
+    """The frames as numbers (NaN for empty cells), each checked to have its time stamp."""
+    table = number_table(
+        path,
+        data_rows,
+        width,
+        axis_row_index + 2,
+        "Fix or remove that cell, or export the take again",
+    )
+    time = table[:, 1]
+    if not np.all(np.isfinite(time)):
+        bad = int(np.argmax(~np.isfinite(time)))
+        raise motion_file_error(
+            path,
+            f"line {axis_row_index + 2 + bad} has no time stamp",
+            "Every frame needs its 'Time (Seconds)' cell; export the take again",
+        )
+    return table
+
+
+def _csv_rows(path: Path) -> list[list[str]]:
+    """The file's CSV rows, the first checked to be Motive's ``Format Version`` header."""
     text = read_text(path, "Motive CSV", _FIX_EXPORT)
     try:
         rows = list(csv.reader(io.StringIO(text, newline="")))
@@ -118,8 +185,14 @@ def read_motive_csv(path: Path | str, *, unlabeled: bool = False) -> Motion:
             _FIX_EXPORT + "; if this is another format pass format='trc', 'c3d', 'bvh' or "
             "'angles-csv'",
         )
-    fields = _header_fields(rows[0])
+    return rows
 
+
+def _header_rows(
+    path: Path, rows: list[list[str]]
+) -> tuple[dict[str, list[str]], int, list[str], list[str]]:
+    """(label -> header row, index of the ``Frame,Time (Seconds)`` row, that row, the
+    Position/Rotation row above it), cells stripped."""
     # Header rows are found by their label in column 2 ("Type", "Name", "ID", "Parent");
     # the row just above "Frame,Time (Seconds),..." holds Position/Rotation.
     labelled: dict[str, list[str]] = {}
@@ -147,22 +220,33 @@ def read_motive_csv(path: Path | str, *, unlabeled: bool = False) -> Motion:
             f"{','.join(axis_row[:2])!r}",
             _FIX_EXPORT,
         )
+    return labelled, axis_row_index, axis_row, component_row
+
+
+def _cell(row: list[str], column: int) -> str:
+    return row[column].strip() if column < len(row) else ""
+
+
+def _position_columns(
+    path: Path,
+    labelled: dict[str, list[str]],
+    axis_row: list[str],
+    component_row: list[str],
+    unlabeled: bool,
+) -> dict[tuple[str, str, str], dict[str, int]]:
+    """(type, name, ID) -> {"X", "Y", "Z"} -> column of every asset with all three."""
     width = len(axis_row)
-
-    def cell(row: list[str], column: int) -> str:
-        return row[column].strip() if column < len(row) else ""
-
     # Group the X, Y, Z position columns of each asset.
     groups: dict[tuple[str, str, str], dict[str, int]] = {}
     for column in range(2, width):
-        if cell(component_row, column) != "Position":
+        if _cell(component_row, column) != "Position":
             continue
         axis = axis_row[column]
         if axis not in ("X", "Y", "Z"):
             continue
-        kind_text = cell(labelled["Type"], column).lower()
-        name = cell(labelled["Name"], column)
-        ident = cell(labelled.get("ID", []), column)
+        kind_text = _cell(labelled["Type"], column).lower()
+        name = _cell(labelled["Name"], column)
+        ident = _cell(labelled.get("ID", []), column)
         if kind_text not in _TYPE_KINDS:
             log.debug("%s: skipping column %d of unknown type %r", path, column, kind_text)
             continue
@@ -177,7 +261,19 @@ def read_motive_csv(path: Path | str, *, unlabeled: bool = False) -> Motion:
             "Enable 'Markers' and/or 'Rigid Bodies' / 'Skeleton Bones' in Motive's CSV "
             "export options (positions, not only rotations)",
         )
+    return complete
 
+
+def _frame_rows(
+    path: Path,
+    rows: list[list[str]],
+    axis_row_index: int,
+    complete: dict[tuple[str, str, str], dict[str, int]],
+    fields: dict[str, str],
+    width: int,
+) -> list[list[str]]:
+    """The frames' rows (trailing blank rows dropped), checked against the header's frame
+    count and for a cut last row."""
     data_rows = rows[axis_row_index + 1 :]
     while data_rows and not any(cell_text.strip() for cell_text in data_rows[-1]):
         data_rows.pop()
@@ -213,28 +309,13 @@ def read_motive_csv(path: Path | str, *, unlabeled: bool = False) -> Motion:
             len(data_rows),
             len(data_rows),
         )
-    table = number_table(
-        path,
-        data_rows,
-        width,
-        axis_row_index + 2,
-        "Fix or remove that cell, or export the take again",
-    )
-    time = table[:, 1]
-    if not np.all(np.isfinite(time)):
-        bad = int(np.argmax(~np.isfinite(time)))
-        raise motion_file_error(
-            path,
-            f"line {axis_row_index + 2 + bad} has no time stamp",
-            "Every frame needs its 'Time (Seconds)' cell; export the take again",
-        )
+    return data_rows
 
-    units = fields.get("Length Units")
-    if units is None:
-        units = "Meters"
-        log.warning("%s: no 'Length Units' in the header, assuming Motive's default Meters", path)
-    scale = length_scale(units, path)
 
+def _points(
+    complete: dict[tuple[str, str, str], dict[str, int]], table: np.ndarray, scale: float
+) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+    """(name -> (T, 3) positions [m], name -> kind) in file order, names made unique."""
     # Bones, then measured markers, keep a shared name; the others get their type appended.
     ordered = sorted(complete, key=lambda asset: _TYPE_ORDER.index(asset[0]))
     keys: dict[tuple[str, str, str], str] = {}
@@ -250,11 +331,13 @@ def read_motive_csv(path: Path | str, *, unlabeled: bool = False) -> Motion:
     for asset, axes in complete.items():  # file order
         points[keys[asset]] = table[:, [axes["X"], axes["Y"], axes["Z"]]] * scale
         kinds[keys[asset]] = _TYPE_KINDS[asset[0]]
+    return points, kinds
 
-    check_points_seen(
-        path, points, "point", "Check that the take was reconstructed and labeled before export"
-    )
 
+def _drop_relative_bones(
+    path: Path, fields: dict[str, str], points: dict[str, np.ndarray], kinds: dict[str, str]
+) -> None:
+    """Bones exported in local coordinates are of no use here: remove them (with a warning)."""
     space = fields.get("Coordinate Space", "Global")
     if space.lower() != "global":
         joints = [name for name, kind in kinds.items() if kind == "joint"]
@@ -269,6 +352,9 @@ def read_motive_csv(path: Path | str, *, unlabeled: bool = False) -> Motion:
             len(joints),
         )
 
+
+def _frame_rate(path: Path, fields: dict[str, str], time: np.ndarray) -> float:
+    """The header's export (or capture) frame rate, else the time column's."""
     rate = _float_or_none(fields.get("Export Frame Rate")) or _float_or_none(
         fields.get("Capture Frame Rate")
     )
@@ -292,28 +378,7 @@ def read_motive_csv(path: Path | str, *, unlabeled: bool = False) -> Motion:
                 rate,
                 measured,
             )
-    metadata = {
-        key: value
-        for key, value in fields.items()
-        if key in ("Format Version", "Take Name", "Capture Start Time", "Rotation Type")
-    }
-    metadata["first_frame"] = str(int(table[0, 0])) if math.isfinite(table[0, 0]) else ""
-    log.info("%s: %d frames at %.3f Hz, %d points (%s)", path, time.size, rate, len(points), units)
-    return Motion(
-        time=time,
-        frame_rate=rate,
-        points=points,
-        units=units,
-        source=path,
-        format="motive-csv",
-        up_axis=None,
-        axes_note=(
-            "Motive's default axes are Y up with a right-handed frame; the CSV does not say "
-            "whether the exporter changed them"
-        ),
-        kinds=kinds,
-        metadata=metadata,
-    )
+    return rate
 
 
 def write_motive_csv(path: Path | str, motion: Motion, *, units: str = "Meters") -> Path:

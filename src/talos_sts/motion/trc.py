@@ -28,6 +28,7 @@ import numpy as np
 from talos_sts.motion.types import (
     Motion,
     check_points_seen,
+    existing_file,
     length_scale,
     motion_file_error,
     number_table,
@@ -54,9 +55,7 @@ def read_trc(path: Path | str) -> Motion:
             no frames, fewer frames than NumFrames (truncated), a non-numeric cell, or no
             marker with any data.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise motion_file_error(path, "no such file", "Check the path")
+    path = existing_file(path)
     text_all = read_text(path, "TRC", _FIX_EXPORT)
     text_ends_with_newline = text_all.endswith("\n")
     lines = text_all.splitlines()
@@ -74,6 +73,38 @@ def read_trc(path: Path | str) -> Motion:
             f"the header is truncated ({len(lines)} lines; a TRC header has 5)",
             _FIX_EXPORT,
         )
+    rate, n_frames, n_markers, units = _header(path, lines)
+    scale = length_scale(units, path)
+    names = _marker_names(path, lines, n_markers)
+    width = 2 + 3 * len(names)
+    cells = _frame_cells(path, lines, n_frames, width, text_ends_with_newline)
+    table = number_table(
+        path, cells, width, 6, "Fix or remove that cell, or export the trial again"
+    )
+    time = table[:, 1]
+    if not np.all(np.isfinite(time)):
+        bad = int(np.argmax(~np.isfinite(time)))
+        raise motion_file_error(path, f"frame {bad + 1} has no time", _FIX_EXPORT)
+    points = {name: table[:, 2 + 3 * k : 5 + 3 * k] * scale for k, name in enumerate(names)}
+    check_points_seen(path, points, "marker column", "Export a trial with marker data")
+    path_line = _split(lines[0])
+    metadata = {"file_name": path_line[3].strip() if len(path_line) > 3 else ""}
+    log.info("%s: %d frames at %.3f Hz, %d markers (%s)", path, len(cells), rate, len(names), units)
+    return Motion(
+        time=time,
+        frame_rate=rate,
+        points=points,
+        units=units,
+        source=path,
+        format="trc",
+        up_axis=None,
+        axes_note="OpenSim's convention is Y up; TRC files from other tools keep the lab's axes",
+        metadata=metadata,
+    )
+
+
+def _header(path: Path, lines: list[str]) -> tuple[float, int, int, str]:
+    """Lines 2-3: (DataRate, NumFrames, NumMarkers, Units)."""
     keys = [key.strip() for key in _split(lines[1])]
     values = [value.strip() for value in _split(lines[2])]
     header = dict(zip(keys, values, strict=False))
@@ -96,9 +127,11 @@ def read_trc(path: Path | str) -> Motion:
             f"DataRate/NumFrames/NumMarkers are not numbers: {lines[2]!r}",
             _FIX_EXPORT,
         ) from None
-    units = header["Units"]
-    scale = length_scale(units, path)
+    return rate, n_frames, n_markers, header["Units"]
 
+
+def _marker_names(path: Path, lines: list[str], n_markers: int) -> list[str]:
+    """The marker names of line 4 (every third cell from the third)."""
     name_cells = _split(lines[3])
     if len(name_cells) < 2 or name_cells[0].strip() != "Frame#":
         raise motion_file_error(
@@ -116,8 +149,13 @@ def read_trc(path: Path | str) -> Motion:
         )
     if not names:
         raise motion_file_error(path, "the names row (line 4) names no marker", _FIX_EXPORT)
+    return names
 
-    width = 2 + 3 * len(names)
+
+def _frame_cells(
+    path: Path, lines: list[str], n_frames: int, width: int, text_ends_with_newline: bool
+) -> list[list[str]]:
+    """The frames' cells (from line 6), checked against NumFrames and for a cut last row."""
     rows = [line for line in lines[5:] if line.strip()]
     if not rows:
         raise motion_file_error(
@@ -140,29 +178,7 @@ def read_trc(path: Path | str) -> Motion:
             f"the file is truncated: the last row has {len(cells[-1])} of {width} cells",
             _FIX_EXPORT,
         )
-    table = number_table(
-        path, cells, width, 6, "Fix or remove that cell, or export the trial again"
-    )
-    time = table[:, 1]
-    if not np.all(np.isfinite(time)):
-        bad = int(np.argmax(~np.isfinite(time)))
-        raise motion_file_error(path, f"frame {bad + 1} has no time", _FIX_EXPORT)
-    points = {name: table[:, 2 + 3 * k : 5 + 3 * k] * scale for k, name in enumerate(names)}
-    check_points_seen(path, points, "marker column", "Export a trial with marker data")
-    path_line = _split(lines[0])
-    metadata = {"file_name": path_line[3].strip() if len(path_line) > 3 else ""}
-    log.info("%s: %d frames at %.3f Hz, %d markers (%s)", path, len(rows), rate, len(names), units)
-    return Motion(
-        time=time,
-        frame_rate=rate,
-        points=points,
-        units=units,
-        source=path,
-        format="trc",
-        up_axis=None,
-        axes_note="OpenSim's convention is Y up; TRC files from other tools keep the lab's axes",
-        metadata=metadata,
-    )
+    return cells
 
 
 def write_trc(path: Path | str, motion: Motion, *, units: str = "mm") -> Path:

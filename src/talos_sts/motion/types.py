@@ -98,6 +98,14 @@ def decode_text(
         return data.decode("latin-1")
 
 
+def existing_file(path: Path | str) -> Path:
+    """``path`` as a :class:`Path`; a missing file raises :class:`MotionFileError`."""
+    path = Path(path)
+    if not path.is_file():
+        raise motion_file_error(path, "no such file", "Check the path")
+    return path
+
+
 def read_text(
     path: Path,
     what: str,

@@ -270,6 +270,29 @@ def minimize(
     check_int("max_evals", max_evals, 1, allow_none=True)
     check_float("feasibility_tol", feasibility_tol, low=0.0, low_open=False)
     spec = check_problem(problem)
+    s = _solver_for(solver, options, spec, max_evals)
+    ckpt = _checkpointer_for(s, spec, seed, problem, checkpoint, resume)
+    rec = Recorder(
+        problem,
+        spec,
+        solver=s.name,
+        max_evals=max_evals,
+        callback=callback,
+        feasibility_tol=feasibility_tol,
+    )
+    success, message = _run_solver(s, rec, seed, ckpt)
+    logger.info("%s finished: %s (nfev=%d, best=%.6g)", s.name, message, rec.nfev, rec.best_fun)
+    return rec.to_result(success=success, message=message, seed=seed, options=s.options.to_dict())
+
+
+def _solver_for(
+    solver: str | Solver,
+    options: SolverOptions | Mapping[str, Any] | None,
+    spec: ProblemSpec,
+    max_evals: int | None,
+) -> Solver:
+    """:func:`minimize`'s solver: the instance given or a new one of the name, checked against
+    the budget."""
     if isinstance(solver, Solver):
         if options is not None:
             raise ConfigError("give options either to the Solver instance or to minimize, not both")
@@ -282,7 +305,19 @@ def minimize(
             f"max_evals={max_evals} is smaller than the first batch of {s.name!r} "
             f"({s.min_batch(spec)} points for dim={spec.dim}); raise max_evals"
         )
+    return s
 
+
+def _checkpointer_for(
+    s: Solver,
+    spec: ProblemSpec,
+    seed: int,
+    problem: Any,
+    checkpoint: str | os.PathLike[str] | None,
+    resume: bool,
+) -> Checkpointer | None:
+    """:func:`minimize`'s checkpointer (None: no checkpoint path, or a solver that writes
+    none); one that cannot be resumed is refused before any work."""
     ckpt: Checkpointer | None = None
     if checkpoint is not None:
         if s.checkpointable:
@@ -295,15 +330,12 @@ def minimize(
             logger.warning("solver %r does not write checkpoints; ignoring %s", s.name, checkpoint)
     elif resume:
         raise ConfigError("resume=True needs a checkpoint path")
+    return ckpt
 
-    rec = Recorder(
-        problem,
-        spec,
-        solver=s.name,
-        max_evals=max_evals,
-        callback=callback,
-        feasibility_tol=feasibility_tol,
-    )
+
+def _run_solver(s: Solver, rec: Recorder, seed: int, ckpt: Checkpointer | None) -> tuple[bool, str]:
+    """Run ``s`` through ``rec``: (success, message), a stop or an interrupt turned into a
+    result and the best point's flaws appended."""
     try:
         success, message = s.run(rec, seed=seed, checkpoint=ckpt)
     except (BudgetExhausted, StopRequested) as stop:
@@ -320,8 +352,7 @@ def minimize(
         message += "; every point evaluated had a non-finite cost or constraint"
     if rec.n_nonfinite:
         message += f"; {rec.n_nonfinite} non-finite evaluations were penalised"
-    logger.info("%s finished: %s (nfev=%d, best=%.6g)", s.name, message, rec.nfev, rec.best_fun)
-    return rec.to_result(success=success, message=message, seed=seed, options=s.options.to_dict())
+    return success, message
 
 
 # The old private names.

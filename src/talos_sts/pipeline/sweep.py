@@ -127,20 +127,9 @@ def run_sweep(
     """Run (or reuse) every cell of ``plan`` on Ray and write the sweep's files into ``out``."""
     import ray
 
-    from talos_sts.pipeline.runs import versions
-
     address = resolve_address(address)
     outcome = SweepOutcome([blank_row(c, "pending") for c in plan.cells])
-    todo: list[Cell] = []
-    for cell in plan.cells:
-        meta = finished_meta(out, cell)
-        try:
-            if meta is not None:
-                outcome.rows[cell.index].update(result_row(out, cell, meta, reused=True))
-                continue
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            log.warning("%s: unreadable result.json (%s); computing it again", cell.run_dir, exc)
-        todo.append(cell)
+    todo = _cells_to_run(plan, out, outcome)
     # Starting Ray takes 5-15 s; with every cell reused there is nothing to give it.
     started = connect(address) if todo or ray.is_initialized() else False
     try:
@@ -157,31 +146,9 @@ def run_sweep(
         t_start = time.time()
 
         def write(final: bool = False, interrupted: bool = False) -> None:
-            atomic_write(out / "sweep.csv", csv_text(outcome.rows, plan.grid))
-            info.update(
-                command=list(command),
-                config=plan.settings,
-                cpus_per_task=cpus_per_task,
-                versions=versions(),
-                started=time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(t_start)),
-                wall_time_s=time.time() - t_start,
-                interrupted=interrupted,
-                counts={
-                    "cells": len(plan.cells),
-                    "done": outcome.count("done"),
-                    "reused": sum(bool(r["reused"]) for r in outcome.rows),
-                    "failed": outcome.count("failed"),
-                    "not_run": sum(
-                        r["status"] in ("pending", "running", "not run") for r in outcome.rows
-                    ),
-                },
+            _write_sweep_files(
+                out, plan, outcome, info, command, cpus_per_task, t_start, final, interrupted
             )
-            atomic_write(out / "sweep.json", json.dumps(info, indent=2, default=str))
-            if final:
-                xkey = plot_sweep(outcome.rows, plan.grid, out / "sweep.png")
-                info["plot_x"] = xkey
-                atomic_write(out / "sweep.json", json.dumps(info, indent=2, default=str))
-                atomic_write(out / "index.html", index_html(outcome.rows, plan.grid, info))
 
         write()
         task = ray.remote(run_cell).options(
@@ -190,54 +157,131 @@ def run_sweep(
         refs = {task.remote(cell, str(out.resolve()), token): cell for cell in todo}
         for cell in todo:
             outcome.rows[cell.index]["status"] = "running"
-        progress = Progress(len(plan.cells), stream)
-        computed = 0
-        progress.update(outcome, computed, len(todo))
-        pending = list(refs)
-        try:
-            while pending:
-                ready, pending = ray.wait(pending, num_returns=1, timeout=1.0)
-                for ref in ready:
-                    cell = refs[ref]
-                    row = outcome.rows[cell.index]
-                    try:
-                        res = ray.get(ref)
-                    except Exception as exc:  # RayTaskError, WorkerCrashedError, ...
-                        row.update(status="failed", error=_error_text(exc))
-                        atomic_write(out / cell.run_dir / "error.txt", f"{exc}\n")
-                    else:
-                        folder = out / cell.run_dir
-                        if res["files"] is not None:  # ran where this folder is not visible
-                            for name, data in res["files"].items():
-                                atomic_write(folder / name, data)
-                            atomic_write(folder / "cell.json", json.dumps(res["meta"], indent=2))
-                        try:
-                            row.update(result_row(out, cell, res["meta"], reused=False))
-                        except (OSError, ValueError, KeyError, TypeError) as exc:
-                            row.update(status="failed", error=f"unreadable result.json: {exc}")
-                    (out / cell.run_dir / ".driver-token").unlink(missing_ok=True)
-                    computed += 1
-                    write()
-                    if on_row is not None:
-                        on_row(row)
-                    progress.update(outcome, computed, len(todo), note=cell.label())
-                if not ready:
-                    progress.update(outcome, computed, len(todo))
-        except KeyboardInterrupt:
-            progress.close()
-            for ref in pending:
-                ray.cancel(ref, force=True)
-            for row in outcome.rows:
-                if row["status"] in ("pending", "running"):
-                    row.update(status="not run", error="interrupted (Ctrl-C)")
-            write(final=True, interrupted=True)
-            raise
-        progress.close()
-        write(final=True)
+        _gather(refs, out, outcome, Progress(len(plan.cells), stream), write, on_row)
         return outcome
     finally:
         if started:
             ray.shutdown()
+
+
+def _cells_to_run(plan: SweepPlan, out: Path, outcome: SweepOutcome) -> list[Cell]:
+    """The cells without a readable finished result in ``out``; the others' rows are filled
+    in as reused."""
+    todo: list[Cell] = []
+    for cell in plan.cells:
+        meta = finished_meta(out, cell)
+        try:
+            if meta is not None:
+                outcome.rows[cell.index].update(result_row(out, cell, meta, reused=True))
+                continue
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            log.warning("%s: unreadable result.json (%s); computing it again", cell.run_dir, exc)
+        todo.append(cell)
+    return todo
+
+
+def _write_sweep_files(
+    out: Path,
+    plan: SweepPlan,
+    outcome: SweepOutcome,
+    info: dict[str, Any],
+    command: Sequence[str],
+    cpus_per_task: int,
+    t_start: float,
+    final: bool,
+    interrupted: bool,
+) -> None:
+    """sweep.csv and sweep.json as they stand; when ``final``, also sweep.png and index.html."""
+    from talos_sts.pipeline.runs import versions
+
+    atomic_write(out / "sweep.csv", csv_text(outcome.rows, plan.grid))
+    info.update(
+        command=list(command),
+        config=plan.settings,
+        cpus_per_task=cpus_per_task,
+        versions=versions(),
+        started=time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(t_start)),
+        wall_time_s=time.time() - t_start,
+        interrupted=interrupted,
+        counts={
+            "cells": len(plan.cells),
+            "done": outcome.count("done"),
+            "reused": sum(bool(r["reused"]) for r in outcome.rows),
+            "failed": outcome.count("failed"),
+            "not_run": sum(r["status"] in ("pending", "running", "not run") for r in outcome.rows),
+        },
+    )
+    atomic_write(out / "sweep.json", json.dumps(info, indent=2, default=str))
+    if final:
+        xkey = plot_sweep(outcome.rows, plan.grid, out / "sweep.png")
+        info["plot_x"] = xkey
+        atomic_write(out / "sweep.json", json.dumps(info, indent=2, default=str))
+        atomic_write(out / "index.html", index_html(outcome.rows, plan.grid, info))
+
+
+def _gather(
+    refs: dict[Any, Cell],
+    out: Path,
+    outcome: SweepOutcome,
+    progress: Progress,
+    write: Callable[..., None],
+    on_row: Callable[[dict[str, Any]], None] | None,
+) -> None:
+    """Wait for the cells' Ray tasks ``refs``, recording each as it ends and rewriting the
+    sweep's files; Ctrl-C cancels the rest, marks them not run and writes the final files."""
+    import ray
+
+    computed = 0
+    progress.update(outcome, computed, len(refs))
+    pending = list(refs)
+    try:
+        while pending:
+            ready, pending = ray.wait(pending, num_returns=1, timeout=1.0)
+            for ref in ready:
+                cell = refs[ref]
+                row = outcome.rows[cell.index]
+                _record_cell(ref, cell, out, row)
+                (out / cell.run_dir / ".driver-token").unlink(missing_ok=True)
+                computed += 1
+                write()
+                if on_row is not None:
+                    on_row(row)
+                progress.update(outcome, computed, len(refs), note=cell.label())
+            if not ready:
+                progress.update(outcome, computed, len(refs))
+    except KeyboardInterrupt:
+        progress.close()
+        for ref in pending:
+            ray.cancel(ref, force=True)
+        for row in outcome.rows:
+            if row["status"] in ("pending", "running"):
+                row.update(status="not run", error="interrupted (Ctrl-C)")
+        write(final=True, interrupted=True)
+        raise
+    progress.close()
+    write(final=True)
+
+
+def _record_cell(ref: Any, cell: Cell, out: Path, row: dict[str, Any]) -> None:
+    """The ended task ``ref``'s result into ``row`` (its files written where the task ran
+    out of sight of ``out``), or its failure into ``row`` and error.txt."""
+    import ray
+
+    try:
+        res = ray.get(ref)
+    except Exception as exc:  # RayTaskError, WorkerCrashedError, ...
+        row.update(status="failed", error=_error_text(exc))
+        atomic_write(out / cell.run_dir / "error.txt", f"{exc}\n")
+    else:
+        folder = out / cell.run_dir
+        if res["files"] is not None:  # ran where this folder is not visible
+            for name, data in res["files"].items():
+                atomic_write(folder / name, data)
+            atomic_write(folder / "cell.json", json.dumps(res["meta"], indent=2))
+        try:
+            row.update(result_row(out, cell, res["meta"], reused=False))
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            row.update(status="failed", error=f"unreadable result.json: {exc}")
 
 
 def summary_lines(outcome: SweepOutcome, out: Path) -> list[str]:
