@@ -3,6 +3,8 @@ import pytest
 
 from talos_sts.errors import ConfigError
 from talos_sts.problem.costs import (
+    ALL_TERM_NAMES,
+    TERM_NAMES,
     CostWeights,
     foot_pitch_term,
     head_term,
@@ -24,7 +26,7 @@ def test_terms_match_hand_computed_sums():
 
 def test_total_cost_is_the_weighted_sum_of_terms():
     k = CostWeights(head=1, foot_pitch=2, torso_vel=3, weights=4)
-    j, weighted = total_cost(np.array([[1.0, 1.0, 1.0, 1.0]]), k)
+    j, weighted = total_cost({n: np.ones(1) for n in TERM_NAMES}, k)
     assert j[0] == pytest.approx(10.0)
     assert weighted.sum() == pytest.approx(j[0])
 
@@ -57,6 +59,21 @@ def test_extra_terms_join_j_only_with_a_positive_weight_and_keep_their_numbers()
     assert CostWeights(hand_contact=0.1).labels()[-1] == "K6*f6_hand_contact"
     k = CostWeights(torque=5.0, hand_contact=0.1)
     assert k.active[-2:] == ("torque", "hand_contact")
-    j, weighted = total_cost(np.ones((1, 6)), k)
+    j, weighted = total_cost({n: np.ones(1) for n in ALL_TERM_NAMES}, k)
     np.testing.assert_allclose(weighted[0, 4:], [5.0, 0.1])
     assert j[0] == pytest.approx(weighted.sum())
+
+
+def test_terms_are_keyed_by_name_whatever_their_order():
+    from talos_sts.problem.costs import terms_array
+
+    k = CostWeights(head=1, foot_pitch=2, torso_vel=3, weights=4, torque=5)
+    terms = {"torque": np.array([1.0]), "weights": np.array([10.0])}
+    terms |= {"torso_vel": np.array([100.0]), "foot_pitch": np.array([0.0])}
+    terms["head"] = np.array([1000.0])
+    j, weighted = total_cost(terms, k)
+    np.testing.assert_array_equal(weighted[0], [1000.0, 0.0, 300.0, 40.0, 5.0])
+    assert j[0] == pytest.approx(1345.0)
+    np.testing.assert_array_equal(terms_array(terms, ("weights", "head")), [[10.0, 1000.0]])
+    with pytest.raises(KeyError, match="hand_contact"):
+        total_cost(terms, CostWeights(hand_contact=1.0))

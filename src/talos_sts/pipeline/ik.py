@@ -43,7 +43,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from talos_sts.errors import RetargetError
-from talos_sts.robot.kinematics import SHOULDER_FLEXION_SIGN, SIDES, arm_points
+from talos_sts.robot.kinematics import SHOULDER_FLEXION_SIGN, SIDES, shoulder_step
 from talos_sts.robot.scene import TalosScene
 
 # Joints the sagittal motion drives (the posture task pulls them to the human's style); every
@@ -426,13 +426,9 @@ def _aim_arms(
         conf.update(q)
         rise = float(np.clip((data.site_xpos[head][2] - z0) / (z1 - z0), 0.0, 1.0))
         px, pz = scene.config.helper.shoulder_at(np.array([rise]))[0]
-        for joint, sign in SHOULDER_FLEXION_SIGN.items():
-            side = joint.split("_")[1]
-            shoulder, hand = arm_points(model, data, side)
-            want = math.atan2(pz - shoulder[2], px - shoulder[0])
-            have = math.atan2(hand[2] - shoulder[2], hand[0] - shoulder[0])
-            lo, hi = model.jnt_range[model.joint(joint).id]
-            q[qadr[joint]] = float(np.clip(q[qadr[joint]] + sign * (want - have), lo, hi))
+        flexion = {joint: q[qadr[joint]] for joint in SHOULDER_FLEXION_SIGN}
+        for joint, value in shoulder_step(model, data, px, pz, flexion).items():
+            q[qadr[joint]] = value
     conf.update(q)
     for n in ARM_JOINTS:
         q_target[qadr[n]] = q[qadr[n]]

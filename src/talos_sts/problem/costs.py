@@ -7,6 +7,7 @@ All inputs are batched: N rollouts x S samples.
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,6 +20,9 @@ TERM_NAMES = ("head", "foot_pitch", "torso_vel", "weights")
 #: Terms beyond the paper, part of J only when their weight is > 0 (default 0: the paper's J).
 EXTRA_TERM_NAMES = ("torque", "hand_contact")
 ALL_TERM_NAMES = TERM_NAMES + EXTRA_TERM_NAMES
+#: Unweighted cost terms keyed by name: name -> (N,) array, one value per rollout (what
+#: :meth:`talos_sts.problem.standup.StandUpProblem.terms_of` returns).
+CostTerms = Mapping[str, NDArray[np.float64]]
 
 #: A servo torque above this fraction of its URDF limit is penalised by the torque term.
 TORQUE_FREE_FRACTION = 0.9
@@ -101,10 +105,22 @@ def hand_contact_term(*touch: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.sum([np.sum(t, axis=1) for t in touch], axis=0)
 
 
-def total_cost(
-    terms: NDArray[np.float64], k: CostWeights
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """J (eq. 6) and the weighted terms K_n f_n: terms (N, n_terms) -> (N,), (N, n_terms), for
-    the active terms of ``k`` in order (the paper's four, then the extras with K > 0)."""
-    weighted = terms * k.as_array()
+def terms_array(terms: CostTerms, names: Sequence[str]) -> NDArray[np.float64]:
+    """The terms ``names`` of ``terms`` as the columns of an (N, len(names)) array, in that
+    order.
+
+    Raises:
+        KeyError: a name of ``names`` that ``terms`` lacks (the message lists both).
+    """
+    missing = [n for n in names if n not in terms]
+    if missing:
+        raise KeyError(f"cost terms {', '.join(missing)} missing; have {', '.join(terms)}")
+    return np.column_stack([terms[n] for n in names])
+
+
+def total_cost(terms: CostTerms, k: CostWeights) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """J (eq. 6) and the weighted terms K_n f_n: terms by name, each (N,) -> (N,), (N, n_terms),
+    the columns the active terms of ``k`` in order (the paper's four, then the extras with
+    K > 0)."""
+    weighted = terms_array(terms, k.active) * k.as_array()
     return weighted.sum(axis=1), weighted

@@ -36,6 +36,7 @@ from talos_sts.config import check_fields, check_rollout_steps
 from talos_sts.errors import ConfigError
 from talos_sts.optimize.problem import BatchProblem, Evaluation
 from talos_sts.problem.costs import (
+    CostTerms,
     CostWeights,
     foot_pitch_term,
     hand_contact_term,
@@ -275,10 +276,11 @@ class StandUpProblem(BatchProblem):
         """Full rollouts of pulls X (n, dim), never stopped early (the verdict's)."""
         return self.sim.rollout(self.targets, self.hand_force(X), self._initial_state)
 
-    def terms_of(self, X: NDArray[np.float64], result: RolloutResult) -> NDArray[np.float64]:
-        """Unweighted terms (n, n_terms) of ``config.k.active`` from a rollout, columns in that
-        order: f1..f4, then f5 (torque) and f6 (hand contact) when their weights are > 0. Each
-        term is computed under its name, so the columns follow ``active`` whatever its order."""
+    def terms_of(self, X: NDArray[np.float64], result: RolloutResult) -> CostTerms:
+        """Unweighted terms of ``config.k.active`` from a rollout, keyed by name, each (n,):
+        f1..f4, then f5 (``torque``) and f6 (``hand_contact``) when their weights are > 0
+        (:func:`~talos_sts.problem.costs.total_cost` weighs them; ``terms_array`` makes
+        columns in any order)."""
         sc, s = self.scene, slice(self.stride - 1, None, self.stride)
         sd = result.sensordata[:, s]
         active = self.config.k.active
@@ -298,7 +300,7 @@ class StandUpProblem(BatchProblem):
         if "hand_contact" in active:
             touch = (sc.sensor(sd, f"hand_{k}_touch")[..., 0] for k in SIDES)
             f["hand_contact"] = hand_contact_term(*touch)
-        return np.column_stack([f[name] for name in active])
+        return {name: f[name] for name in active}
 
     def margin(self, result: RolloutResult) -> NDArray[np.float64]:
         """Stand-up success margin (n,), >= 0 when head, tilt and feet criteria hold."""

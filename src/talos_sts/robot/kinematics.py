@@ -115,11 +115,22 @@ def aim_arms(
     for _ in range(iterations):
         d.qpos[:] = feet_fixed_qpos(model, out, d)
         mujoco.mj_kinematics(model, d)
-        for joint, sign in SHOULDER_FLEXION_SIGN.items():
-            side = joint.split("_")[1]
-            shoulder, hand = arm_points(model, d, side)
-            want = math.atan2(pz - shoulder[2], px - shoulder[0])
-            have = math.atan2(hand[2] - shoulder[2], hand[0] - shoulder[0])
-            lo, hi = model.jnt_range[model.joint(joint).id]
-            out[joint] = float(np.clip(out[joint] + sign * (want - have), lo, hi))
+        out.update(shoulder_step(model, d, px, pz, out))
+    return out
+
+
+def shoulder_step(
+    model: mujoco.MjModel, data: mujoco.MjData, px: float, pz: float, flexion: Mapping[str, float]
+) -> dict[str, float]:
+    """One fixed-point step of :func:`aim_arms`: each shoulder's flexion (``flexion`` holds
+    the current ones) turned by the angle between its arm, as posed in ``data``, and the line
+    from its shoulder to (``px``, ``pz``), within the joint's range."""
+    out = {}
+    for joint, sign in SHOULDER_FLEXION_SIGN.items():
+        side = joint.split("_")[1]
+        shoulder, hand = arm_points(model, data, side)
+        want = math.atan2(pz - shoulder[2], px - shoulder[0])
+        have = math.atan2(hand[2] - shoulder[2], hand[0] - shoulder[0])
+        lo, hi = model.jnt_range[model.joint(joint).id]
+        out[joint] = float(np.clip(flexion[joint] + sign * (want - have), lo, hi))
     return out
