@@ -95,32 +95,8 @@ def read_angles_csv(path: Path | str, *, radians: bool = False) -> JointAngles:
     """
     path = existing_file(path)
     text = read_text(path, "angles CSV", "Write the angles as a text CSV (time,ankle,knee,...)")
-    lines = [line for line in text.splitlines() if line.strip()]
-    if not lines:
-        raise motion_file_error(
-            path, "the file is empty", "Write a header row 'time,ankle,knee,...' and data"
-        )
-    delimiter = _delimiter(lines[0])
-    try:
-        rows = list(csv.reader(lines, delimiter=delimiter))
-    except csv.Error as exc:
-        raise motion_file_error(
-            path, f"not readable as CSV ({exc})", "Write a plain CSV table of angles"
-        ) from exc
-    header = [_column_key(cell) for cell in rows[0]]
-    index = {name: header.index(name) for name in _COLUMNS if name in header}
-    missing = [name for name in _COLUMNS if name not in index]
-    if missing:
-        raise motion_file_error(
-            path,
-            f"the header lacks column(s) {', '.join(missing)}; it has "
-            f"{', '.join(cell.strip() for cell in rows[0]) or 'nothing'}",
-            "The first row must name the columns " + ", ".join(_COLUMNS) + " (time in s, "
-            "angles in degrees, or pass radians=True)",
-        )
-    extra = [cell for cell in header if cell not in _COLUMNS]
-    if extra:
-        log.debug("%s: ignoring columns %s", path, ", ".join(extra))
+    rows = _csv_rows(path, text)
+    index, header = _column_index(path, rows)
     data_rows = rows[1:]
     if not data_rows:
         raise motion_file_error(
@@ -133,20 +109,7 @@ def read_angles_csv(path: Path | str, *, radians: bool = False) -> JointAngles:
             f"the file is truncated: the last row has {len(data_rows[-1])} of {len(header)} cells",
             "Write or copy the file again",
         )
-    table = np.full((len(data_rows), len(_COLUMNS)), np.nan)
-    for r, row in enumerate(data_rows):
-        for c, name in enumerate(_COLUMNS):
-            cell = row[index[name]].strip() if index[name] < len(row) else ""
-            if not cell:
-                continue
-            try:
-                table[r, c] = float(cell)
-            except ValueError:
-                raise motion_file_error(
-                    path,
-                    f"row {r + 2}, column {name!r}: {cell!r} is not a number",
-                    "Fix that cell or leave it empty for a gap",
-                ) from None
+    table = _angle_table(path, data_rows, index)
     time = table[:, 0]
     if not np.all(np.isfinite(time)):
         bad = int(np.argmax(~np.isfinite(time)))
@@ -175,3 +138,58 @@ def read_angles_csv(path: Path | str, *, radians: bool = False) -> JointAngles:
         rate = 1.0 / float(np.median(np.diff(time)))
         log.info("%s: %d samples at about %.3f Hz", path, time.size, rate)
     return JointAngles.from_array(time, angles)
+
+
+def _csv_rows(path: Path, text: str) -> list[list[str]]:
+    """The non-blank lines of ``text`` as CSV rows (the delimiter guessed from the first)."""
+    lines = [line for line in text.splitlines() if line.strip()]
+    if not lines:
+        raise motion_file_error(
+            path, "the file is empty", "Write a header row 'time,ankle,knee,...' and data"
+        )
+    delimiter = _delimiter(lines[0])
+    try:
+        rows = list(csv.reader(lines, delimiter=delimiter))
+    except csv.Error as exc:
+        raise motion_file_error(
+            path, f"not readable as CSV ({exc})", "Write a plain CSV table of angles"
+        ) from exc
+    return rows
+
+
+def _column_index(path: Path, rows: list[list[str]]) -> tuple[dict[str, int], list[str]]:
+    """(column name -> its index in a row, the header's keys); every column is needed."""
+    header = [_column_key(cell) for cell in rows[0]]
+    index = {name: header.index(name) for name in _COLUMNS if name in header}
+    missing = [name for name in _COLUMNS if name not in index]
+    if missing:
+        raise motion_file_error(
+            path,
+            f"the header lacks column(s) {', '.join(missing)}; it has "
+            f"{', '.join(cell.strip() for cell in rows[0]) or 'nothing'}",
+            "The first row must name the columns " + ", ".join(_COLUMNS) + " (time in s, "
+            "angles in degrees, or pass radians=True)",
+        )
+    extra = [cell for cell in header if cell not in _COLUMNS]
+    if extra:
+        log.debug("%s: ignoring columns %s", path, ", ".join(extra))
+    return index, header
+
+
+def _angle_table(path: Path, data_rows: list[list[str]], index: dict[str, int]) -> np.ndarray:
+    """The columns' numbers (rows, len(_COLUMNS)), NaN for empty cells."""
+    table = np.full((len(data_rows), len(_COLUMNS)), np.nan)
+    for r, row in enumerate(data_rows):
+        for c, name in enumerate(_COLUMNS):
+            cell = row[index[name]].strip() if index[name] < len(row) else ""
+            if not cell:
+                continue
+            try:
+                table[r, c] = float(cell)
+            except ValueError:
+                raise motion_file_error(
+                    path,
+                    f"row {r + 2}, column {name!r}: {cell!r} is not a number",
+                    "Fix that cell or leave it empty for a gap",
+                ) from None
+    return table
