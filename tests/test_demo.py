@@ -19,6 +19,7 @@ import pytest
 from talos_sts.pipeline.demo import run_demo
 from talos_sts.pipeline.demo_plan import (
     FILES,
+    REAL_RUN_NAME,
     DemoBudget,
     load_demo_trajectory,
     talos_sagittal_angles,
@@ -27,6 +28,7 @@ from talos_sts.report.render import rendering_available
 from talos_sts.robot.sagittal import SAGITTAL_ANGLES, talos_targets_from_sagittal
 from talos_sts.robot.scene import TalosScene
 from tests.test_golden import check_golden, output_keys
+from tests.test_motion_real import REAL
 from tests.test_report import check_report_numbers, linked_files
 
 pytestmark = pytest.mark.slow
@@ -67,7 +69,26 @@ def test_every_artefact_is_written(demo: tuple[Path, dict[str, Any], list[str]])
     assert json.loads((out / "summary.json").read_text()) == summary
     assert _siblings(out) == []  # no temporary or old folder left behind
     renders = [] if rendering_available()[0] else [Path(FILES[k]).name for k in RENDERS]
-    check_golden("demo", output_keys(out, ignore=renders))
+    keys = output_keys(out, ignore=renders)
+    real = _split_real(keys)  # the real recording's part: only where the recording is present
+    check_golden("demo", keys)
+    if REAL is not None:
+        check_golden("demo-real", real)
+
+
+def _split_real(keys: dict[str, Any]) -> dict[str, Any]:
+    """Take the real recording's files and summary keys out of ``keys``; return them."""
+    folder = f"runs/{REAL_RUN_NAME}/"
+    real: dict[str, Any] = {"files": [f for f in keys["files"] if f.startswith(folder)]}
+    keys["files"] = [f for f in keys["files"] if not f.startswith(folder)]
+    for kind in ("json", "npz", "csv"):
+        real[kind] = {k: v for k, v in keys[kind].items() if k.startswith(folder)}
+        keys[kind] = {k: v for k, v in keys[kind].items() if not k.startswith(folder)}
+    paths = keys["json"]["summary.json"]
+    is_real = [k for k in paths if k == "real" or k.startswith("real.")]
+    real["json"]["summary.json"] = is_real
+    keys["json"]["summary.json"] = [k for k in paths if k not in is_real]
+    return real
 
 
 def test_summary_holds_the_runs_the_baseline_and_provenance(
@@ -179,17 +200,91 @@ def test_progress_reports_stages_and_solvers(demo: tuple[Path, dict[str, Any], l
         assert any(m.startswith(label) for m in solver_lines), label
 
 
-# The crash test runs the demo four times; its perturbed replays add nothing to what it checks.
-LEAN = dataclasses.replace(DemoBudget.tiny(), robustness=False)
+def test_open_loop_beside_balance_differs_where_balance_matters(
+    demo: tuple[Path, dict[str, Any], list[str]],
+) -> None:
+    out, s, _ = demo
+    base, ol = s["baseline"], s["open_loop"]
+    assert base["controller"] == "balance com" and ol["controller"] == "open loop"
+    standing = base["verdict"]["standing_head_height"]
+    # Balance on, unaided: TALOS rises (head near standing); open loop it falls.
+    assert base["verdict"]["final_head_height"] > standing - 0.1
+    assert ol["unaided"]["stood"] is False and ol["unaided"]["first_reason"]
+    assert ol["unaided"]["verdict"]["final_head_height"] < standing - 0.3
+    assert ol["best_pull"]["run"] == s["best_run"]
+    assert isinstance(ol["best_pull"]["stood"], bool)
+    text = (out / "index.html").read_text()
+    assert "Balance on and open loop" in text and 'data-key="open_loop.unaided.reasons.0"' in text
+
+
+@pytest.mark.skipif(REAL is None, reason="the shared real recording is not beside this checkout")
+def test_the_real_recording_is_optimised_beside_and_apart_from_the_runs(
+    demo: tuple[Path, dict[str, Any], list[str]],
+) -> None:
+    out, s, messages = demo
+    real = s["real"]
+    assert real["status"] == "done" and real["path"] == str(REAL)
+    assert isinstance(real["stood"], bool) and real["run"]["dir"] == f"runs/{REAL_RUN_NAME}"
+    assert 0 < real["run"]["nfev"] <= 12 and real["run"]["fun"] > 0
+    assert real["run"]["motion"] == str(REAL)
+    assert isinstance(real["feasibility"]["com_margin_min_after_seat_off_m"], float)
+    assert real["feasibility"]["cycles_found"] == 5
+    if not real["stood"]:
+        assert real["run"]["reasons"] and "did not stand up" in real["note"]
+    result = json.loads((out / "runs" / REAL_RUN_NAME / "result.json").read_text())
+    assert result["trajectory"] == str(REAL)
+    # Not among the demonstration's runs: not in the table, never the best.
+    assert REAL_RUN_NAME not in [r["name"] for r in s["runs"]] and s["best_run"] in RUN_NAMES
+    assert REAL_RUN_NAME not in (out / "table.csv").read_text()
+    text = (out / "index.html").read_text()
+    assert "A real recording" in text and f"runs/{REAL_RUN_NAME}/result.json" in text
+    assert any(m.startswith("real recording: J") for m in messages)
+
+
+def test_the_sweep_writes_two_seat_heights_into_the_demo(
+    demo: tuple[Path, dict[str, Any], list[str]],
+) -> None:
+    out, s, _ = demo
+    with (out / "sweep" / "sweep.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert [r["scene.seat_height"] for r in rows] == ["0.33", "0.39"]
+    assert all(r["status"] == "done" and r["solver"] == "cmaes" for r in rows)
+    sw = s["sweep"]
+    assert sw["status"] == "done" and [r["seat_height_m"] for r in sw["rows"]] == [0.33, 0.39]
+    for row, r in zip(rows, sw["rows"], strict=True):
+        assert math.isclose(float(row["J"]), r["J"], rel_tol=1e-5)
+        assert (out / r["run_dir"] / "result.json").is_file()
+    assert json.loads((out / "sweep" / "sweep.json").read_text())["engine"] == "ray"
+    links = linked_files((out / "index.html").read_text())
+    assert {"sweep/sweep.png", "sweep/index.html", "sweep/sweep.csv"} <= set(links)
+
+
+def test_a_missing_real_motion_is_a_usage_error_before_any_work(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from talos_sts.cli import main
+
+    out = tmp_path / "demo"
+    assert main(["demo", "--real-motion", str(tmp_path / "nope.trc"), "--out", str(out)]) == 2
+    assert "--real-motion" in capsys.readouterr().err and not out.exists()
+
+
+# The crash test runs the demo four times; its perturbed replays, the open loop, the real
+# recording and the sweep add nothing to what it checks.
+LEAN = dataclasses.replace(DemoBudget.tiny(), robustness=False, open_loop=False)
+LEAN_ARGS: dict[str, Any] = {"real_motion": None, "sweep": False}
 
 
 def test_a_crash_keeps_the_earlier_results_or_writes_the_finished_runs(tmp_path: Path) -> None:
     out = tmp_path / "demo"
     (out / "mine").mkdir(parents=True)
     (out / "keep.txt").write_text("not the demo's")
-    first = run_demo(out, quick=True, budget=LEAN, render=False)
+    first = run_demo(out, quick=True, budget=LEAN, render=False, **LEAN_ARGS)
     assert (out / "keep.txt").read_text() == "not the demo's" and (out / "mine").is_dir()
     assert first["incomplete"] == []
+    assert not (out / "sweep").exists() and first["sweep"]["status"] == "not run"  # --no-sweep
+    assert first["real"]["status"] == "not given" and "--no-real" in first["real"]["note"]
+    assert not (out / "runs" / REAL_RUN_NAME).exists() and "open_loop" not in first
     before = _snapshot(out)
     assert "Rendering was not possible" in (out / "index.html").read_text()
     assert not (out / FILES["fig5_seated"]).exists()
@@ -203,7 +298,7 @@ def test_a_crash_keeps_the_earlier_results_or_writes_the_finished_runs(tmp_path:
 
     # In the first run: nothing finished, so the earlier results stay exactly as they were.
     with pytest.raises(RuntimeError, match="simulated crash"):
-        run_demo(out, progress=crash_in("SLSQP, m = 6"), budget=LEAN, render=False)
+        run_demo(out, progress=crash_in("SLSQP, m = 6"), budget=LEAN, render=False, **LEAN_ARGS)
     assert _snapshot(out) == before
     assert _siblings(out) == [] and not [p for p in out.iterdir() if ".talos-sts-set-" in p.name]
     assert json.loads((out / "summary.json").read_text()) == first
@@ -211,7 +306,7 @@ def test_a_crash_keeps_the_earlier_results_or_writes_the_finished_runs(tmp_path:
     # In the GA, after run 1 finished: run 1 is written, the rest is listed as missing.
     with pytest.raises(RuntimeError, match="simulated crash"):
         run_demo(out, progress=crash_in("genetic algorithm, m = 6"), budget=LEAN,
-                 render=False, seed=2)  # fmt: skip
+                 render=False, seed=2, **LEAN_ARGS)  # fmt: skip
     partial = json.loads((out / "summary.json").read_text())
     assert partial["seed"] == 2 and [r["name"] for r in partial["runs"]] == ["slsqp_m6"]
     assert [n.split(":")[0] for n in partial["incomplete"]] == [
@@ -223,7 +318,7 @@ def test_a_crash_keeps_the_earlier_results_or_writes_the_finished_runs(tmp_path:
     check_report_numbers((out / "index.html").read_text(), partial)
     assert (out / "keep.txt").read_text() == "not the demo's"
 
-    second = run_demo(out, quick=True, budget=LEAN, render=False, seed=1)
+    second = run_demo(out, quick=True, budget=LEAN, render=False, **LEAN_ARGS, seed=1)
     assert json.loads((out / "summary.json").read_text()) == second
     assert second["seed"] == 1 and first["seed"] == 0 and second["incomplete"] == []
     assert _siblings(out) == []

@@ -34,6 +34,7 @@ CHECKED_BY = {
     "optimize": "tests/test_cli.py::test_optimize_writes_its_files_and_takes_solver_options",
     "sweep": "tests/test_sweep.py::test_a_two_cell_grid_writes_the_table_the_json_and_each_run",
     "demo": "tests/test_demo.py::test_every_artefact_is_written",
+    "demo-real": "tests/test_demo.py::test_every_artefact_is_written (the real recording's part)",
 }
 
 
@@ -58,10 +59,11 @@ def key_paths(value: Any, prefix: str = "") -> list[str]:
 
 def _file_name(rel: str) -> str:
     # A model's meshes are many files named by example-robot-data, not by talos-sts; a sweep's
-    # run folders are named by a hash of the cell's settings (runs/<key>/).
+    # run folders are named by a hash of the cell's settings (runs/<key>/, sweep/runs/<key>/ in
+    # the demo).
     if rel.startswith("meshes/"):
         return "meshes/..."
-    return re.sub(r"^runs/[0-9a-f]{16}/", "runs/<key>/", rel)
+    return re.sub(r"^((?:sweep/)?runs)/[0-9a-f]{16}/", r"\1/<key>/", rel)
 
 
 def output_keys(out: Path, ignore: Iterable[str] = ()) -> dict[str, Any]:

@@ -315,3 +315,108 @@ def test_report_is_self_contained(tmp_path: Path) -> None:
     text = build_html(tmp_path, make_summary())
     assert "http://" not in text and "https://" not in text
     assert "<style>" in text and "<script" not in text
+
+
+def _with_extras(summary: dict[str, Any]) -> dict[str, Any]:
+    """The summary with the open-loop table, a real recording that did not stand, the sweep."""
+    s = copy.deepcopy(summary)
+    s["baseline"]["controller"] = "balance com"
+    fell = {
+        "stood": False,
+        "reasons": ["final head 0.746 m is -0.724 m from standing", "a foot lifted 21.8 cm"],
+        "first_reason": "final head 0.746 m is -0.724 m from standing",
+        "fun": 5133.38,
+        "verdict": {"final_head_height": 0.7462, "standing_head_height": 1.4705},
+    }
+    s["open_loop"] = {
+        "controller": "open loop",
+        "balanced_controller": "balance com",
+        "unaided": fell,
+        "best_pull": {"run": "ga_m6", "label": "genetic algorithm, m = 6", **fell},
+        "note": "the same targets and pulls with scene.balance.mode = off",
+    }
+    run = _run("real_ga_m6", "ga", "genetic algorithm, m = 6, real recording", 6, 1217.3, False)
+    run["verdict"] = {"final_head_height": 0.732, "standing_head_height": 1.4705}
+    run["robustness"] = {"stood": 0, "replays": 10, "note": "robustness: stood in 0 of 10"}
+    s["real"] = {
+        "status": "done",
+        "path": "shared/data/real/opencap_sts_subjectB_jointcentres.trc",
+        "how": "talos-sts demo --real-motion FILE",
+        "note": "TALOS did not stand up following the real recording: a foot lifted 29.1 cm",
+        "stood": False,
+        "duration_s": 2.25,
+        "run": run,
+        "feasibility": {
+            "seat_off_s": 1.1,
+            "com_margin_min_after_seat_off_m": 0.0324,
+            "com_margin_min_time_s": 2.25,
+            "com_inside_after_seat_off": True,
+            "departure_rms_deg": {"ankle": 3.32, "knee": 2.89},
+            "cycles_found": 5,
+            "cycle": 0,
+            "retarget_time_s": 1.97,
+        },
+    }
+    rows = [
+        {
+            "seat_height_m": h,
+            "status": "done",
+            "stood": st,
+            "J": j,
+            "peak_N": pk,
+            "robust_stood": rs,
+            "robust_replays": 10,
+            "nfev": 120,
+            "run_dir": f"sweep/runs/{k}",
+            "error": None,
+        }
+        for h, st, j, pk, rs, k in (
+            (0.33, True, 52.9, 61.5, 9, "a" * 16),
+            (0.39, False, 47.1, 0.0, 0, "b" * 16),
+        )
+    ]
+    s["sweep"] = {
+        "status": "done",
+        "dir": "sweep",
+        "solver": "cmaes",
+        "m": 6,
+        "max_evals": 120,
+        "seed": 0,
+        "rows": rows,
+        "note": "one optimisation per seat height",
+    }
+    s["files"].update(sweep_png="sweep/sweep.png", sweep_csv="sweep/sweep.csv",
+                      sweep_index="sweep/index.html")  # fmt: skip
+    s["incomplete"] = ["sweep: seat 0.36 m failed (RuntimeError: boom 7)"]
+    return s
+
+
+def test_the_open_loop_the_real_recording_and_the_sweep_are_shown(tmp_path: Path) -> None:
+    s = _with_extras(make_summary())
+    (tmp_path / "sweep").mkdir()
+    _touch_files(tmp_path, {**s, "runs": [*s["runs"], s["real"]["run"]]})
+    text = build_html(tmp_path, s)
+    check_report_numbers(text, s)
+    plain = html.unescape(text)
+    for heading in ("Balance on and open loop", "A real recording", "How much help for which seat"):
+        assert heading in plain
+    assert 'data-key="open_loop.unaided.reasons.0"' in text
+    assert 'data-key="real.feasibility.com_margin_min_after_seat_off_m"' in text
+    assert 'data-key="real.run.reasons.0"' in text and "honest failure" in plain
+    assert 'data-key="sweep.rows.1.peak_N"' in text and 'data-key="incomplete.0"' in text
+    links = linked_files(text)
+    assert {"sweep/sweep.png", "sweep/index.html", "runs/real_ga_m6/result.json"} <= set(links)
+
+
+def test_a_missing_real_recording_and_sweep_are_notes(tmp_path: Path) -> None:
+    s = _with_extras(make_summary())
+    s["real"] = {"status": "not given", "path": None, "how": "talos-sts demo --real-motion FILE",
+                 "note": "no real recording was given and none was found"}  # fmt: skip
+    s["sweep"] = {"status": "not run", "dir": None, "note": "skipped (--no-sweep)", "rows": []}
+    text = build_html(tmp_path, s)
+    check_report_numbers(text, s)
+    plain = html.unescape(re.sub(r"<[^>]+>", "", text))
+    assert "No real recording was optimised" in plain and "--real-motion FILE" in plain
+    assert "The seat-height sweep was not run: skipped (--no-sweep)" in plain
+    older = make_summary()  # a summary of an older demo: no such sections
+    assert "A real recording" not in build_html(tmp_path, older)

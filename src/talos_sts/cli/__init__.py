@@ -6,7 +6,8 @@
     talos-sts optimize [--motion FILE|demo|builtin] --solver slsqp|ga|cmaes --rbf M
                        [--initial-force FORCE.csv] --out DIR
     talos-sts sweep --grid SECTION.FIELD=V1,V2 [--seeds 0,1] [--address HOST:PORT] --out DIR
-    talos-sts demo [--out DIR] [--quick] [--seed N] [--no-render]
+    talos-sts demo [--out DIR] [--quick] [--seed N] [--no-render] [--real-motion FILE|--no-real]
+                   [--no-sweep]
 
 ``--config FILE`` (TOML/JSON, sections ``scene``, ``problem`` and, for ``optimize``, ``solver``)
 and ``--set SECTION.FIELD=VALUE`` override any configuration field, e.g.

@@ -196,9 +196,39 @@ def _add_sweep(sub: Any) -> None:
 
 
 def _add_demo(sub: Any) -> None:
-    p = sub.add_parser("demo", help="the paper end to end: retarget, optimise x4, figures, report")
+    p = sub.add_parser(
+        "demo",
+        help="the paper end to end: retarget, optimise x4, open loop, a real recording, a "
+        "seat-height sweep, figures, report",
+        description="The paper end to end into OUT (default results/demo): the bundled "
+        "demonstration retargeted onto TALOS, the baseline with no pull (balance on) and open "
+        "loop, SLSQP m = 6, GA m = 6, SLSQP m = 20 and CMA-ES m = 6, the GA on a real recording "
+        "(--real-motion), a sweep over seat heights (--no-sweep skips it), figures, renders, "
+        "videos, table.csv, summary.json and index.html. --quick: about two minutes.",
+    )
     p.add_argument("--out", type=Path, default=Path("results/demo"), help="output folder")
     p.add_argument("--quick", action="store_true", help="small budgets (under 2 minutes)")
     p.add_argument("--seed", type=int, default=0, help="random seed of the GA and CMA-ES runs")
     p.add_argument("--no-render", action="store_true", help="skip the renders and videos (faster)")
+    real = p.add_mutually_exclusive_group()
+    real.add_argument(
+        "--real-motion",
+        type=Path,
+        metavar="FILE",
+        help="a real sit-to-stand recording (TRC, C3D, Motive CSV, BVH or angles CSV) to "
+        "retarget and optimise with the GA beside the bundled demonstration (runs/real_ga_m6/ "
+        "and the report's 'A real recording'); default: the OpenCap recording "
+        "shared/data/real/opencap_sts_subjectB_jointcentres.trc where it is found beside the "
+        "checkout or above the current folder, else the section says how to give one; a FILE "
+        "that does not exist is an error before any work",
+    )
+    real.add_argument(
+        "--no-real", action="store_true", help="skip the real recording (no runs/real_ga_m6/)"
+    )
+    p.add_argument(
+        "--no-sweep",
+        action="store_true",
+        help="skip the seat-height sweep (by default the demo optimises at three seat heights, "
+        "two with --quick, as Ray tasks on a local Ray, into OUT/sweep/)",
+    )
     _common(p)

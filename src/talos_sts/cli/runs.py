@@ -130,6 +130,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from talos_sts.problem.standup import StandUpConfig
 
     io.check_output_dir(args.out)
+    if args.real_motion is not None and not args.real_motion.is_file():
+        raise ConfigError(f"--real-motion {str(args.real_motion)!r}: no such file")
     scene_cfg, problem_data, _ = command_configs(args)
     if "m" in problem_data:
         raise ConfigError("demo runs m = 6 and m = 20 itself; drop problem.m (use optimize)")
@@ -146,6 +148,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
         render=False if args.no_render else None,
         scene_config=scene_cfg,
         problem_config=problem_cfg,
+        real_motion=None if args.no_real else (args.real_motion or "auto"),
+        sweep=not args.no_sweep,
     )
     print(f"report: {args.out / 'index.html'}")
     runs = summary.get("runs", [])

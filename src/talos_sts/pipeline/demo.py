@@ -1,15 +1,20 @@
 """The paper end to end in one call: :func:`run_demo` (``talos-sts demo``).
 
 Steps: retarget the bundled demonstration onto TALOS (or fall back to the builtin stand-up),
-simulate once with no pull (the baseline), optimise the pull with SLSQP at m = 6, the genetic
-algorithm at m = 6, SLSQP at m = 20 and CMA-ES at m = 6, then write the figures, renders, videos,
-tables and the HTML report. Files in ``out_dir`` (names are an interface):
+simulate once with no pull (the baseline, TALOS's balance on), optimise the pull with SLSQP at
+m = 6, the genetic algorithm at m = 6, SLSQP at m = 20 and CMA-ES at m = 6, replay the unaided
+motion and the best pull open loop (balance off), optimise a real recording with the GA, sweep
+three seat heights, then write the figures, renders, videos, tables and the HTML report. Files
+in ``out_dir`` (names are an interface):
 
 ==========================  =================================================================
 ``index.html``              the report (:mod:`talos_sts.report.report`), links to the files below
-``summary.json``            every number of the report, the baseline verdict, date, machine,
+``summary.json``            every number of the report, the baseline verdict (``"baseline"``,
+                            balance on), the open-loop table (``"open_loop"``), the real
+                            recording (``"real"``), the sweep (``"sweep"``), date, machine,
                             versions, the quick flag and the file list
-``table.csv``               one row per run (J, its terms, peak pull, impulse, nfev, time, ...)
+``table.csv``               one row per run on the bundled demonstration (J, its terms, peak
+                            pull, impulse, nfev, time, ...); the real recording's run is not in it
 ``fig3_convergence.png``    best J against evaluations and wall time, one line per run
 ``fig4_force_profiles.png`` the optimised pull per hand [N] over time, one line per run, and
                             the helper's capacity
@@ -20,23 +25,31 @@ tables and the HTML report. Files in ``out_dir`` (names are an interface):
 ``filmstrip.png``           render: the best assisted stand-up, evenly spaced frames
 ``standup_assisted.mp4``    the best assisted stand-up; ``standup_unassisted.mp4``: no pull
 ``runs/<run>/``             each run's files (:func:`talos_sts.pipeline.runs.write_run`)
+``runs/real_ga_m6/``        the GA on the real recording (:mod:`.demo_extras`), when one was
+                            given (``real_motion``) or found in ``shared/data/real/``
+``sweep/``                  the seat-height sweep (:mod:`.demo_sweep`): ``sweep.csv``,
+                            ``sweep.json``, ``sweep.png``, ``index.html``, ``runs/<key>/``
 ==========================  =================================================================
 
 Where off-screen rendering is not possible the PNG renders and MP4s are left out and the report
 says what to install. The "best" run is the one with the lowest J among those that stood up
-(among all runs if none did).
+(among all runs if none did), of the runs on the bundled demonstration only. A real recording
+that cannot be read or retargeted, and a sweep that cannot run (Ray does not start), are a note
+in the report and a line of ``"incomplete"``, not a lost demo.
 
-Writing: the files above are the demo's own set (:data:`OWN_FILES`), written with
+Writing: the files above are the demo's own set (:data:`OWN_FILES`, the ``sweep/`` folder and
+the real recording's run folder included), written with
 :class:`talos_sts.io.ResultSet`: built in a hidden staging folder inside ``out_dir`` and
 committed at the end, so ``out_dir`` holds the earlier demo's files or this one's, never a mix,
 and a run that crashes or is killed before the end leaves the earlier results in place and
 readable. Files in ``out_dir`` that are not the demo's own are kept (the folder is never
-emptied); the demo's own files that this run does not make (renders after ``--no-render``) are
-removed with the commit. When the runs are interrupted (Ctrl-C) or one fails after at least one
-run finished, the finished runs are still written, with figures, table, summary and report, and
-``summary.json``'s ``"incomplete"`` says what is missing and why (renders are then skipped);
-then the interruption (or the error) is raised again. Leftovers of older versions' whole-folder
-swap (``.<name>.old``, ``.<name>.tmp-<pid>-XXXX`` siblings) are tidied.
+emptied); the demo's own files that this run does not make (renders after ``--no-render``, the
+sweep after ``--no-sweep``) are removed with the commit. When the runs are interrupted (Ctrl-C)
+or one fails after at least one run finished, the finished runs are still written, with
+figures, table, summary and report, and ``summary.json``'s ``"incomplete"`` says what is
+missing and why (renders, the real recording and the sweep are then skipped); then the
+interruption (or the error) is raised again. Leftovers of older versions' whole-folder swap
+(``.<name>.old``, ``.<name>.tmp-<pid>-XXXX`` siblings) are tidied.
 """
 
 from __future__ import annotations
@@ -58,12 +71,14 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from talos_sts import io as outputs
+from talos_sts.pipeline.demo_extras import controller_name, resolve_real_motion, run_extras
 from talos_sts.pipeline.demo_plan import (
     FILES,
     OWN_FILES,
     PAPER_FMINCON_S,
     PAPER_GA_S,
     PAPER_M,
+    SWEEP_FILES,
     DemoBudget,
     ProgressFn,
     human_angles_at,
@@ -142,6 +157,8 @@ def run_demo(
     render: bool | None = None,
     scene_config: SceneConfig | None = None,
     problem_config: StandUpConfig | None = None,
+    real_motion: Path | str | None = "auto",
+    sweep: bool = True,
 ) -> dict[str, Any]:
     """Run the whole demo and write its results to ``out_dir`` (replaced atomically).
 
@@ -160,6 +177,12 @@ def run_demo(
         scene_config: the scene (default ``SceneConfig()``).
         problem_config: the problem of every run, its ``m`` replaced by each run's (default
             ``StandUpConfig()``).
+        real_motion: the real recording optimised beside the bundled demonstration (a file);
+            ``"auto"``: the OpenCap recording in ``shared/data/real/`` where one is found
+            (:func:`.demo_extras.find_real_motion`); ``None``: none (the report says so).
+            A file that does not exist raises :class:`~talos_sts.errors.ConfigError` before
+            any work.
+        sweep: run the seat-height sweep (``budget.sweep``) into ``sweep/``.
 
     Returns:
         The summary (the content of ``summary.json``).
@@ -174,12 +197,15 @@ def run_demo(
             progress(msg)
 
     outputs.check_output_dir(out_dir)
+    real = resolve_real_motion(real_motion)  # a missing file: an error before any work
     if out_dir.name and out_dir.parent.is_dir():
         _tidy_siblings(out_dir)  # what the whole-folder swap of older versions left
     pending: list[BaseException] = []
     with outputs.ResultSet(out_dir, own=OWN_FILES) as rs:
         configs = (scene_config or SceneConfig(), problem_config or StandUpConfig())
-        summary = _build(rs.staging, b, quick, seed, render, configs, say, t_start, pending)
+        summary = _build(
+            rs.staging, b, quick, seed, render, configs, say, t_start, pending, real, sweep
+        )
     if pending:
         say(f"wrote the finished runs, marked incomplete: {out_dir / FILES['report']}")
         raise pending[0]
@@ -197,6 +223,8 @@ def _build(
     say: ProgressFn,
     t_start: float,
     pending: list[BaseException] | None = None,
+    real: tuple[Path | None, str] = (None, "not asked for"),
+    sweep: bool = False,
 ) -> dict[str, Any]:
     """Build every file in ``out``. When the runs stop early (Ctrl-C, an error) after one
     finished, the rest is built from the finished runs, the reason is put in ``pending`` (to be
@@ -262,13 +290,28 @@ def _build(
                 incomplete += [f"{spec.name}: {note}" for note in outcome.incomplete]
                 incomplete += [f"{r.name}: not run, the demo was stopped" for r in b.runs[k:]]
                 break
-        if pending:
-            render = False
-            incomplete.append("renders and videos: skipped, the demo was stopped")
-
         stood = [r for r in run_rows if r["stood"]] or run_rows
         best = min(stood, key=lambda r: math.inf if r["fun"] is None else r["fun"])
         best_out = outcomes[best["name"]]
+        extra = run_extras(
+            b,
+            configs,
+            trajectory,
+            scene,
+            sim,
+            best_out,
+            best,
+            real,
+            sweep,
+            seed,
+            out,
+            say,
+            pending,
+            incomplete,
+        )
+        if pending:
+            render = False
+            incomplete.append("renders and videos: skipped, the demo was stopped")
 
         files, t = _figures(out, scene, outcomes, run_rows, best, human, trajectory, say)
 
@@ -305,6 +348,7 @@ def _build(
             "problem_config": dataclasses.asdict(problem_config),
         },
         "baseline": baseline,
+        **extra,
         "runs": run_rows,
         "best_run": best["name"],
         "best_run_label": best["label"],
@@ -320,6 +364,10 @@ def _build(
         "incomplete": incomplete,
     }
     summary["files"]["table"] = FILES["table"]
+    if extra.get("sweep", {}).get("rows"):
+        for what, name in SWEEP_FILES.items():
+            if (out / name).is_file():
+                summary["files"][what] = name
     say("writing table.csv, summary.json and index.html")
     outputs.write_text(out / FILES["table"], _table_csv(run_rows))
     text = outputs.dumps_json(summary)
@@ -342,6 +390,7 @@ def _baseline(
     base_fun, base_terms = total_cost(p0.terms_of(zero, base_roll), p0.config.k)
     names = p0.config.k.labels()
     baseline = {
+        "controller": controller_name(scene.config),
         "stood": base_verdict.stood,
         "reasons": list(base_verdict.reasons),
         "fun": outputs.json_float(base_fun[0]),

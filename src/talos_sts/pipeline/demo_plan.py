@@ -52,8 +52,28 @@ FILES: dict[str, str] = {
 }
 
 
+#: The seat-height sweep's folder inside ``out_dir`` (what :func:`.sweep.run_sweep` writes).
+SWEEP_DIR = "sweep"
+
+
+#: The sweep's files the report links (keys of ``summary.json``'s ``"files"``).
+SWEEP_FILES: dict[str, str] = {
+    "sweep_png": f"{SWEEP_DIR}/sweep.png",
+    "sweep_csv": f"{SWEEP_DIR}/sweep.csv",
+    "sweep_json": f"{SWEEP_DIR}/sweep.json",
+    "sweep_index": f"{SWEEP_DIR}/index.html",
+}
+
+
 #: The demo's own files in ``out_dir`` (patterns): replaced as one set, every other file kept.
-OWN_FILES: tuple[str, ...] = (*FILES.values(), *(f"runs/*/{name}" for name in RUN_FILES))
+#: The run folders (``runs/<run>/``, the real recording's ``runs/real_ga_m6/`` too) by the files
+#: a run writes; the sweep's folder whole (its tables, figure, page and every cell's run folder).
+OWN_FILES: tuple[str, ...] = (
+    *FILES.values(),
+    *(f"runs/*/{name}" for name in RUN_FILES),
+    f"{SWEEP_DIR}/*",
+    f"{SWEEP_DIR}/runs/*/*",
+)
 
 
 TABLE_COLUMNS: tuple[str, ...] = (
@@ -110,6 +130,30 @@ class DemoRun:
 
 
 @dataclass(frozen=True)
+class DemoSweep:
+    """The demo's small seat-height sweep (issue 13): one optimisation per seat height.
+
+    Attributes:
+        seat_heights: the values of ``scene.seat_height`` [m], one cell each.
+        solver, m, max_evals, options: every cell's optimisation (as :class:`DemoRun`).
+    """
+
+    seat_heights: tuple[float, ...]
+    solver: str = "cmaes"
+    m: int = 6
+    max_evals: int = 120
+    options: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not self.seat_heights or len(set(self.seat_heights)) != len(self.seat_heights):
+            raise ConfigError(f"the sweep needs distinct seat heights; got {self.seat_heights}")
+
+
+#: The run folder of the GA on the real recording (``runs/real_ga_m6/``).
+REAL_RUN_NAME = "real_ga_m6"
+
+
+@dataclass(frozen=True)
 class DemoBudget:
     """How much work the demo does: solver budgets and render sizes.
 
@@ -129,6 +173,11 @@ class DemoBudget:
         progress_every_s: at most one solver progress message per run this often [s].
         robustness: replay every run's best pull under the ten perturbations (tests that only
             check the files' bookkeeping switch it off: it is half of a tiny demo's time).
+        real_run: the GA on the real recording (``runs/real_ga_m6/``; run when one is given or
+            found); ``None`` leaves that section out.
+        real_robustness: replay the real recording's pull under the perturbations too.
+        sweep: the seat-height sweep (``sweep/``); ``None`` leaves it out.
+        open_loop: replay the unaided motion and the best pull with TALOS's balance off.
     """
 
     runs: tuple[DemoRun, ...]
@@ -140,17 +189,25 @@ class DemoBudget:
     shadows: bool = True
     progress_every_s: float = 2.0
     robustness: bool = True
+    real_run: DemoRun | None = None
+    real_robustness: bool = True
+    sweep: DemoSweep | None = None
+    open_loop: bool = True
 
     def __post_init__(self) -> None:
         names = [r.name for r in self.runs]
         if not names or len(set(names)) != len(names):
             raise ConfigError(f"the demo needs at least one run and unique run names; got {names}")
+        if self.real_run is not None and self.real_run.name in names:
+            raise ConfigError(f"the real recording's run name {self.real_run.name!r} is taken")
         if not (self.video_fps > 0 and self.progress_every_s >= 0):
             raise ConfigError("video_fps must be > 0 and progress_every_s >= 0")
 
     @classmethod
     def full(cls) -> DemoBudget:
-        """SLSQP until it converges (capped at 400 / 420 evaluations), GA 2400, CMA-ES 600."""
+        """SLSQP until it converges (capped at 400 / 420 evaluations), GA 2400, CMA-ES 600; the
+        real recording's GA 600 (population 30); the sweep three seats of 120 CMA-ES evaluations.
+        """
         return cls(
             runs=(
                 DemoRun("slsqp_m6", "slsqp", 6, 400, {"maxiter": 100}),
@@ -159,12 +216,15 @@ class DemoBudget:
                 ),
                 DemoRun("slsqp_m20", "slsqp", 20, 420, {"maxiter": 100}),
                 DemoRun("cmaes_m6", "cmaes", 6, 600, {"sigma0": 0.25}),
-            )
+            ),
+            real_run=DemoRun(REAL_RUN_NAME, "ga", 6, 600, {"pop_size": 30, "max_gen": 19}),
+            sweep=DemoSweep((0.33, 0.36, 0.39), "cmaes", 6, 120, {"sigma0": 0.25}),
         )
 
     @classmethod
     def quick(cls) -> DemoBudget:
-        """About 60 evaluations per run, GA population 10, small videos without shadows."""
+        """About 60 evaluations per run, GA population 10, small videos without shadows; the real
+        recording's GA 40; the sweep two seats (the lowest and highest) of 20 evaluations."""
         return cls(
             runs=(
                 DemoRun("slsqp_m6", "slsqp", 6, 56, {"maxiter": 100}),
@@ -172,6 +232,8 @@ class DemoBudget:
                 DemoRun("slsqp_m20", "slsqp", 20, 63, {"maxiter": 100}),
                 DemoRun("cmaes_m6", "cmaes", 6, 60, {"sigma0": 0.25}),
             ),
+            real_run=DemoRun(REAL_RUN_NAME, "ga", 6, 40, {"pop_size": 10, "max_gen": 3}),
+            sweep=DemoSweep((0.33, 0.39), "cmaes", 6, 20, {"sigma0": 0.25, "popsize": 6}),
             video_fps=15.0,
             video_size=(480, 272),
             pose_size=(480, 360),
@@ -181,7 +243,8 @@ class DemoBudget:
 
     @classmethod
     def tiny(cls) -> DemoBudget:
-        """The smallest budget that runs every step (for tests): 1-2 batches per solver."""
+        """The smallest budget that runs every step (for tests): 1-2 batches per solver; the
+        real recording's GA 12 without replays; the sweep two seats of 8 evaluations."""
         return cls(
             runs=(
                 DemoRun("slsqp_m6", "slsqp", 6, 14, {"maxiter": 100}),
@@ -189,6 +252,9 @@ class DemoBudget:
                 DemoRun("slsqp_m20", "slsqp", 20, 21, {"maxiter": 100}),
                 DemoRun("cmaes_m6", "cmaes", 6, 10, {"popsize": 4}),
             ),
+            real_run=DemoRun(REAL_RUN_NAME, "ga", 6, 12, {"pop_size": 6, "max_gen": 1}),
+            real_robustness=False,
+            sweep=DemoSweep((0.33, 0.39), "cmaes", 6, 8, {"popsize": 4}),
             video_fps=5.0,
             video_size=(320, 240),
             pose_size=(320, 240),

@@ -235,7 +235,9 @@ def _baseline(h: _Html) -> None:
     stood = bool(b.get("stood"))
     h.add("<h2>Without a pull</h2>")
     h.add(
-        "<p>Following the demonstration with no pull at all, TALOS "
+        "<p>Following the demonstration with no pull at all"
+        + (", controller " + h.val("baseline.controller") if "controller" in b else "")
+        + ", TALOS "
         + (
             '<strong class="good">stood up</strong>'
             if stood
@@ -447,10 +449,16 @@ def build_html(out_dir: Path, summary: Mapping[str, Any]) -> str:
         '<meta name="viewport" content="width=device-width, initial-scale=1">'
         f"<title>TALOS sit-to-stand demo</title><style>{_CSS}</style></head><body>"
     )
+    from talos_sts.report import report_extras as extras  # it builds on this module's helpers
+
     _intro(h)
+    extras.incomplete_note(h)
     _baseline(h)
+    extras.open_loop_table(h)
     _table(h)
     _helper(h)
+    extras.real_section(h)
+    extras.sweep_section(h)
     _figures(h)
     _renders(h)
     _provenance(h)
