@@ -1,13 +1,20 @@
 """Shared fixtures: compiled scenes and simulators per test session (compiling takes ~1 s).
 
 ``scene`` is the default: TALOS v2 with the helper's pull. ``scene_v1`` is TALOS's first
-version (``talos_reduced``) with the paper's pull along the forearm.
+version (``talos_reduced``) with the paper's pull along the forearm. ``local_ray``: one local
+two-CPU Ray for the session (starting one takes about 10 s), shared by the sweep's tests and
+the demo's sweep.
 """
 
 from __future__ import annotations
 
+import os
+from collections.abc import Iterator
+from pathlib import Path
+
 import pytest
 
+import talos_sts
 from talos_sts.robot.scene import SceneConfig, TalosScene
 from talos_sts.robot.scene_build import build_scene
 from talos_sts.robot.sim import Simulator
@@ -41,3 +48,20 @@ def any_scene(
 @pytest.fixture(scope="session")
 def sim_v1(scene_v1: TalosScene) -> Simulator:
     return Simulator(scene_v1)
+
+
+@pytest.fixture(scope="session")
+def local_ray() -> Iterator[None]:
+    ray = pytest.importorskip("ray")
+    # Workers import talos_sts from where this process does (a worktree's src, say).
+    src = str(Path(talos_sts.__file__).resolve().parents[1])
+    path = os.pathsep.join([src, *filter(None, [os.environ.get("PYTHONPATH")])])
+    ray.init(
+        address="local",  # a new Ray even if a 'ray start' cluster runs on this machine
+        num_cpus=2,
+        include_dashboard=False,
+        log_to_driver=False,
+        runtime_env={"env_vars": {"PYTHONPATH": path}},
+    )
+    yield
+    ray.shutdown()

@@ -39,7 +39,11 @@ RENDERS = ["fig5_seated", "fig5_standing", "filmstrip", "video_assisted", "video
 
 
 @pytest.fixture(scope="module")
-def demo(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any], list[str]]:
+def demo(
+    tmp_path_factory: pytest.TempPathFactory, local_ray: None
+) -> tuple[Path, dict[str, Any], list[str]]:
+    # The session's Ray (tests/conftest.py), shared with the sweep's tests: the demo's sweep
+    # runs on it instead of starting its own.
     out = tmp_path_factory.mktemp("demo") / "demo"
     messages: list[str] = []
     summary = run_demo(out, quick=True, progress=messages.append, budget=DemoBudget.tiny())
@@ -225,7 +229,7 @@ def test_the_real_recording_is_optimised_beside_and_apart_from_the_runs(
     real = s["real"]
     assert real["status"] == "done" and real["path"] == str(REAL)
     assert isinstance(real["stood"], bool) and real["run"]["dir"] == f"runs/{REAL_RUN_NAME}"
-    assert 0 < real["run"]["nfev"] <= 12 and real["run"]["fun"] > 0
+    assert 0 < real["run"]["nfev"] <= 8 and real["run"]["fun"] > 0
     assert real["run"]["motion"] == str(REAL)
     assert isinstance(real["feasibility"]["com_margin_min_after_seat_off_m"], float)
     assert real["feasibility"]["cycles_found"] == 5

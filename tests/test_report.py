@@ -402,7 +402,7 @@ def test_the_open_loop_the_real_recording_and_the_sweep_are_shown(tmp_path: Path
         assert heading in plain
     assert 'data-key="open_loop.unaided.reasons.0"' in text
     assert 'data-key="real.feasibility.com_margin_min_after_seat_off_m"' in text
-    assert 'data-key="real.run.reasons.0"' in text and "honest failure" in plain
+    assert 'data-key="real.run.reasons.0"' in text and "Not standing yet" in plain
     assert 'data-key="sweep.rows.1.peak_N"' in text and 'data-key="incomplete.0"' in text
     links = linked_files(text)
     assert {"sweep/sweep.png", "sweep/index.html", "runs/real_ga_m6/result.json"} <= set(links)

@@ -4,13 +4,10 @@ from __future__ import annotations
 
 import csv
 import json
-import os
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
-import talos_sts
 from talos_sts.cli import main
 from talos_sts.config import parse_value
 from talos_sts.errors import ConfigError
@@ -25,22 +22,6 @@ ray = pytest.importorskip("ray")
 # The tiniest useful cell: CMA-ES on 2 kernels, one generation of 4 (+ x0), short settle.
 TINY = ["sweep", "--motion", "builtin", "--solver", "cmaes", "--rbf", "2", "--max-evals", "8"]
 TINY += ["--set", "problem.settle_s=0.2"]
-
-
-@pytest.fixture(scope="module")
-def local_ray() -> Iterator[None]:
-    # Workers import talos_sts from where this process does (a worktree's src, say).
-    src = str(Path(talos_sts.__file__).resolve().parents[1])
-    path = os.pathsep.join([src, *filter(None, [os.environ.get("PYTHONPATH")])])
-    ray.init(
-        address="local",  # a new Ray even if a 'ray start' cluster runs on this machine
-        num_cpus=2,
-        include_dashboard=False,
-        log_to_driver=False,
-        runtime_env={"env_vars": {"PYTHONPATH": path}},
-    )
-    yield
-    ray.shutdown()
 
 
 def _rows(out: Path) -> list[dict[str, str]]:

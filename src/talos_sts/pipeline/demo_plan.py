@@ -244,7 +244,7 @@ class DemoBudget:
     @classmethod
     def tiny(cls) -> DemoBudget:
         """The smallest budget that runs every step (for tests): 1-2 batches per solver; the
-        real recording's GA 12 without replays; the sweep two seats of 8 evaluations."""
+        real recording's GA 8 without replays; the sweep two seats of 8 evaluations."""
         return cls(
             runs=(
                 DemoRun("slsqp_m6", "slsqp", 6, 14, {"maxiter": 100}),
@@ -252,7 +252,7 @@ class DemoBudget:
                 DemoRun("slsqp_m20", "slsqp", 20, 21, {"maxiter": 100}),
                 DemoRun("cmaes_m6", "cmaes", 6, 10, {"popsize": 4}),
             ),
-            real_run=DemoRun(REAL_RUN_NAME, "ga", 6, 12, {"pop_size": 6, "max_gen": 1}),
+            real_run=DemoRun(REAL_RUN_NAME, "ga", 6, 8, {"pop_size": 4, "max_gen": 1}),
             real_robustness=False,
             sweep=DemoSweep((0.33, 0.39), "cmaes", 6, 8, {"popsize": 4}),
             video_fps=5.0,

@@ -195,10 +195,8 @@ def demo_sweep(
         rows=rows,
         ray_version=outcome.info.get("ray_version"),
         cpus=outcome.info.get("cpus"),
-        note=(
-            "one optimisation per seat height on the bundled demonstration, as 'talos-sts "
-            "sweep' runs them (Ray tasks); a lower seat needs more help"
-        ),
+        note="one optimisation per seat height on the bundled demonstration, each a Ray task "
+        "as 'talos-sts sweep' runs its cells",
     )
     lines = [f"sweep: seat {r['seat_height_m']} m failed ({r['error']})" for r in failed]
     return entry, lines, None

@@ -96,9 +96,11 @@ def real_section(h: _Html) -> None:
         "<p>A real sit-to-stand recording, "
         + h.val("real.path", "code")
         + " (motion capture of a person, not the synthetic demonstration), retargeted onto "
-        "TALOS by the same whole-body inverse kinematics and optimised by "
-        + h.val("real.run.label")
-        + " with its balance on. With the optimised pull TALOS "
+        "TALOS by the same whole-body inverse kinematics and optimised by the "
+        + h.val("real.run.solver_name")
+        + " at m&nbsp;= "
+        + h.val("real.run.m")
+        + ", TALOS's balance on. With the optimised pull TALOS "
         + (
             '<strong class="good">stood up</strong>'
             if stood
@@ -134,10 +136,10 @@ def real_section(h: _Html) -> None:
         reasons = run.get("reasons", [])
         items = "".join(f"<li>{h.val(f'real.run.reasons.{i}')}</li>" for i in range(len(reasons)))
         h.add(
-            "<p>"
-            + h.val("real.note")
-            + '. <strong class="bad">This is an honest failure</strong>: the report shows it as '
-            "it is. The verdict's reasons:</p><ul>" + items + "</ul>"
+            '<p><strong class="bad">Not standing yet.</strong> With this recording TALOS did not '
+            "stand up with any pull the optimiser found; the verdict's reasons:</p><ul>"
+            + items
+            + "</ul>"
         )
     f = real.get("feasibility", {})
     if f:
@@ -183,7 +185,7 @@ def sweep_section(h: _Html) -> None:
         h.add('<p class="note">The seat-height sweep was not run: ' + h.val("sweep.note") + ".</p>")
         return
     h.add(
-        "<p>One optimisation per seat height ("
+        "<p>One optimisation per seat height, on the bundled demonstration ("
         + h.val("sweep.solver")
         + ", m&nbsp;= "
         + h.val("sweep.m")
@@ -191,9 +193,7 @@ def sweep_section(h: _Html) -> None:
         + h.val("sweep.max_evals")
         + " evaluations, seed "
         + h.val("sweep.seed")
-        + "), each a Ray task of <code>talos-sts sweep</code>: "
-        + h.val("sweep.note")
-        + ". Its files: "
+        + "), each a Ray task as <code>talos-sts sweep</code> runs its cells. Its files: "
         + _file_link(h, "sweep_index", "sweep/index.html")
         + ", "
         + _file_link(h, "sweep_csv", "sweep/sweep.csv")
