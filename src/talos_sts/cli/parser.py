@@ -204,10 +204,12 @@ def _add_demo(sub: Any) -> None:
         "demonstration retargeted onto TALOS, the baseline with no pull (balance on) and open "
         "loop, SLSQP m = 6, GA m = 6, SLSQP m = 20 and CMA-ES m = 6, the GA on a real recording "
         "(--real-motion), a sweep over seat heights (--no-sweep skips it), figures, renders, "
-        "videos, table.csv, summary.json and index.html. --quick: about two minutes.",
+        "videos, table.csv, summary.json and index.html. --quick: about 4 minutes on 2 cores.",
     )
     p.add_argument("--out", type=Path, default=Path("results/demo"), help="output folder")
-    p.add_argument("--quick", action="store_true", help="small budgets (under 2 minutes)")
+    p.add_argument(
+        "--quick", action="store_true", help="small budgets (about 4 minutes on 2 cores)"
+    )
     p.add_argument("--seed", type=int, default=0, help="random seed of the GA and CMA-ES runs")
     p.add_argument("--no-render", action="store_true", help="skip the renders and videos (faster)")
     real = p.add_mutually_exclusive_group()

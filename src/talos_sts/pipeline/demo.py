@@ -164,8 +164,8 @@ def run_demo(
 
     Args:
         out_dir: results folder (the CLI's default is ``results/demo``); created or replaced.
-        quick: small budgets (:meth:`DemoBudget.quick`, about a minute) instead of the full
-            ones (:meth:`DemoBudget.full`, about 5 minutes on 2 cores).
+        quick: small budgets (:meth:`DemoBudget.quick`, about 4 minutes on 2 shared cores)
+            instead of the full ones (:meth:`DemoBudget.full`; see its timings).
         progress: called with one line of text per stage and, at most every
             ``budget.progress_every_s`` seconds, with a solver's evaluations and best J. An
             exception it raises aborts the run: ``out_dir`` is left as it was, or, when it is
