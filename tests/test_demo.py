@@ -381,3 +381,48 @@ def test_sagittal_angles_invert_the_retargeting_map(scene: TalosScene) -> None:
     back = talos_sagittal_angles(scene, joints)
     for n in SAGITTAL_ANGLES:
         np.testing.assert_allclose(back[n], deg[n], atol=1e-9, err_msg=n)
+
+
+def test_a_sweep_that_cannot_start_ray_is_a_note_not_a_lost_demo(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from talos_sts.errors import ConfigError
+    from talos_sts.pipeline import demo_sweep
+    from talos_sts.problem.standup import StandUpConfig
+    from talos_sts.robot.scene import SceneConfig
+
+    def no_ray() -> bool:
+        raise ConfigError("cannot start a local Ray: no room")
+
+    monkeypatch.setattr(demo_sweep, "_start_ray", no_ray)
+    spec = DemoBudget.tiny().sweep
+    assert spec is not None
+    entry, lines, exc = demo_sweep.demo_sweep(
+        spec, SceneConfig(), StandUpConfig(), 0, tmp_path, lambda _m: None
+    )
+    assert exc is None and entry["status"] == "failed" and entry["rows"] == []
+    assert "no room" in entry["note"] and lines == [
+        "sweep: failed (ConfigError: cannot start a local Ray: no room)"
+    ]
+
+
+def test_a_recording_that_cannot_be_read_is_reported_not_raised(
+    scene: TalosScene, tmp_path: Path
+) -> None:
+    from talos_sts.pipeline.demo_extras import real_recording
+    from talos_sts.problem.standup import StandUpConfig
+    from talos_sts.robot.sim import Simulator
+
+    bad = tmp_path / "broken.trc"
+    bad.write_text("not a TRC file\n")
+    spec = DemoBudget.tiny().real_run
+    assert spec is not None
+    with Simulator(scene) as sim:
+        entry, lines, exc = real_recording(
+            scene, sim, spec, bad, "", StandUpConfig(), seed=0, robustness=False,
+            out=tmp_path, say=lambda _m: None, progress_every_s=0.0,
+        )  # fmt: skip
+    assert exc is None and entry["status"] == "failed" and entry["path"] == str(bad)
+    assert "could not be read or retargeted" in entry["note"]
+    assert lines and lines[0].startswith("real recording: not retargeted")
+    assert not (tmp_path / "runs").exists()
