@@ -233,6 +233,8 @@ def _build(
     incomplete: list[str] = []
 
     scene_config, problem_config = configs
+    if problem_config.pull_scales == (1.0,):  # the problem's default: the budget's robust design
+        problem_config = dataclasses.replace(problem_config, pull_scales=b.pull_scales)
     say("building the TALOS scene")
     scene = build_scene(scene_config)
     say("retargeting the demonstration")

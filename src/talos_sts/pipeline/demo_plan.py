@@ -181,6 +181,12 @@ class DemoBudget:
         real_robustness: replay the real recording's pull under the perturbations too.
         sweep: the seat-height sweep (``sweep/``); ``None`` leaves it out.
         open_loop: replay the unaided motion and the best pull with TALOS's balance off.
+        pull_scales: robust design of the headline runs (``problem.pull_scales``): every
+            candidate is scored by its mean J at these strengths of the helper, so a pull that
+            only stands when pulled exactly as planned loses (measured: the nominal GA's best
+            pull, J 41.64, stood in 2 of 10 perturbed replays; with (0.9, 1.1), J 42.6, in 10
+            of 10). Used when the problem's own ``pull_scales`` is the default (1.0,); it
+            doubles the cost of an evaluation. :meth:`tiny` keeps (1.0,).
     """
 
     runs: tuple[DemoRun, ...]
@@ -196,6 +202,7 @@ class DemoBudget:
     real_robustness: bool = True
     sweep: DemoSweep | None = None
     open_loop: bool = True
+    pull_scales: tuple[float, ...] = (0.9, 1.1)
 
     def __post_init__(self) -> None:
         names = [r.name for r in self.runs]
@@ -208,14 +215,14 @@ class DemoBudget:
 
     @classmethod
     def full(cls) -> DemoBudget:
-        """SLSQP until it converges (capped at 400 / 420 evaluations), GA 2400, CMA-ES 600; the
-        real recording's GA 600 (population 30); the sweep three seats of 120 CMA-ES evaluations.
-        """
+        """SLSQP until it converges (capped at 400 / 420 evaluations), GA 1200, CMA-ES 600, each
+        evaluation two replays (robust design, ``pull_scales``); the real recording's GA 600
+        (population 30); the sweep three seats of 120 CMA-ES evaluations (nominal)."""
         return cls(
             runs=(
                 DemoRun("slsqp_m6", "slsqp", 6, 400, {"maxiter": 100}),
                 DemoRun(
-                    "ga_m6", "ga", 6, 2400, {"pop_size": 30, "max_gen": 79, "stall_generations": 25}
+                    "ga_m6", "ga", 6, 1200, {"pop_size": 30, "max_gen": 39, "stall_generations": 25}
                 ),
                 DemoRun("slsqp_m20", "slsqp", 20, 420, {"maxiter": 100}),
                 DemoRun("cmaes_m6", "cmaes", 6, 600, {"sigma0": 0.25}),
@@ -265,6 +272,7 @@ class DemoBudget:
             filmstrip_tile=(120, 180),
             shadows=False,
             progress_every_s=0.0,
+            pull_scales=(1.0,),
         )
 
 

@@ -261,6 +261,19 @@ def _baseline(h: _Html) -> None:
         h.add(f"<ul>{items}</ul>")
 
 
+def _robust_design_text(s: Mapping[str, Any]) -> str:
+    """One sentence: the pull strengths every candidate was scored at (robust design)."""
+    cfg = s.get("problem_config") or {}
+    scales = [float(a) for a in cfg.get("pull_scales") or [1.0]]
+    if scales == [1.0]:
+        return "Each candidate was scored in the nominal world only (no robust design)."
+    strengths = ", ".join(f"{a:g}x" for a in scales)
+    return html.escape(
+        f"Robust design: each candidate was scored by its mean J with the pull replayed at "
+        f"{strengths} its strength (problem.pull_scales), all in one batch."
+    )
+
+
 def _table(h: _Html) -> None:
     s = h.s
     h.add("<h2>Results</h2>")
@@ -278,7 +291,9 @@ def _table(h: _Html) -> None:
         + _file_link(h, "table", "table.csv")
         + " and "
         + _file_link(h, "summary", "summary.json")
-        + ".</p>"
+        + ". "
+        + _robust_design_text(s)
+        + "</p>"
     )
     head = (
         '<tr><th class="text">run</th><th>m</th><th>J</th>'
