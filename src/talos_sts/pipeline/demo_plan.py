@@ -158,8 +158,9 @@ class DemoBudget:
     """How much work the demo does: solver budgets and render sizes.
 
     One evaluation (a 4-5 s simulated stand-up) takes about 0.1 s of one core, so on a 2-core
-    machine (batches run in parallel) the four runs of :meth:`full` take about 5 minutes
-    (measured: 400 s with other jobs sharing the 2 cores), the renders and videos about 30 s.
+    machine (batches run in parallel) the four runs of :meth:`full`, each evaluation two replays
+    (robust design), took 657 s and the whole demo 968 s (2026-12-16, other jobs sharing the 2
+    cores), the renders and videos about 30 s.
     The real recording, the open loop and the sweep (a local Ray starts in about 10 s) add to
     that: measured on this shared 2-core machine (load about 2.5), ``--quick`` took 221 s in
     all and :meth:`tiny` about 105 s, of which 40 s were the open loop (3 s), the real
