@@ -119,9 +119,11 @@ class BalanceConfig:
     """TALOS's own balance controller (see the module docstring). Gains in rad per m of
     capture-point error, angles in degrees, the update period in simulation steps.
 
-    ``mode``: ``"off"`` (open loop: the servos follow the demonstration's targets, the paper's
-    setting) or ``"com"`` (ankle and hip corrections from the measured centre of mass).
-    Every numeric field's valid range is in :data:`talos_sts.config.RANGES`.
+    ``mode``: ``"com"`` (the default: ankle and hip corrections from the measured centre of
+    mass) or ``"off"`` (open loop: the servos follow the demonstration's targets, the paper's
+    setting). ``pull_compensation``: the ankles also lean TALOS back against the pull measured
+    at the wrists (module docstring). Every numeric field's valid range is in
+    :data:`talos_sts.config.RANGES`.
     """
 
     mode: str = "com"
