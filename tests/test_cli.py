@@ -378,3 +378,23 @@ def test_a_stopped_robustness_check_still_writes_the_result(
     for name in ("force_profile.csv", "trajectory.csv", "sensors.npz", "convergence.png"):
         assert (out / name).stat().st_size > 0, name
     assert (out / "notes.txt").read_text() == "mine"
+
+
+@pytest.mark.parametrize(
+    "extra, scales",
+    [([], (0.9, 1.1)), (["--set", "problem.pull_scales=[1.0]"], (1.0,))],
+)
+def test_the_demo_uses_robust_design_unless_the_pull_scales_are_given(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, extra: list[str], scales: tuple[float, ...]
+) -> None:
+    import talos_sts.pipeline.demo
+
+    seen: dict[str, object] = {}
+
+    def fake_run_demo(out: Path, **kw: object) -> dict[str, object]:
+        seen.update(kw)
+        return {"runs": []}
+
+    monkeypatch.setattr(talos_sts.pipeline.demo, "run_demo", fake_run_demo)
+    assert main(["demo", "--quick", "--no-render", "--out", str(tmp_path / "d"), *extra]) == 0
+    assert seen["problem_config"].pull_scales == scales  # type: ignore[attr-defined]

@@ -204,7 +204,10 @@ def _add_demo(sub: Any) -> None:
         "demonstration retargeted onto TALOS, the baseline with no pull (balance on) and open "
         "loop, SLSQP m = 6, GA m = 6, SLSQP m = 20 and CMA-ES m = 6, the GA on a real recording "
         "(--real-motion), a sweep over seat heights (--no-sweep skips it), figures, renders, "
-        "videos, table.csv, summary.json and index.html. --quick: about 4 minutes on 2 cores.",
+        "videos, table.csv, summary.json and index.html. The four headline runs use robust "
+        "design (each candidate scored at 0.9x and 1.1x the pull; --set "
+        "'problem.pull_scales=[1.0]' for the nominal J): about 16 minutes on 2 cores. "
+        "--quick: about 4 minutes.",
     )
     p.add_argument("--out", type=Path, default=Path("results/demo"), help="output folder")
     p.add_argument(

@@ -127,6 +127,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 def cmd_demo(args: argparse.Namespace) -> int:
     from talos_sts import io
     from talos_sts.pipeline.demo import run_demo
+    from talos_sts.pipeline.demo_plan import DemoBudget
     from talos_sts.problem.standup import StandUpConfig
 
     io.check_output_dir(args.out)
@@ -135,6 +136,9 @@ def cmd_demo(args: argparse.Namespace) -> int:
     scene_cfg, problem_data, _ = command_configs(args)
     if "m" in problem_data:
         raise ConfigError("demo runs m = 6 and m = 20 itself; drop problem.m (use optimize)")
+    if "pull_scales" not in problem_data:  # the demo's robust design, unless one is given
+        budget = DemoBudget.quick() if args.quick else DemoBudget.full()
+        problem_data = {**problem_data, "pull_scales": list(budget.pull_scales)}
     problem_cfg = from_dict(StandUpConfig, problem_data)
 
     def progress(msg: str) -> None:

@@ -202,7 +202,9 @@ def run_demo(
         _tidy_siblings(out_dir)  # what the whole-folder swap of older versions left
     pending: list[BaseException] = []
     with outputs.ResultSet(out_dir, own=OWN_FILES) as rs:
-        configs = (scene_config or SceneConfig(), problem_config or StandUpConfig())
+        # By default the headline runs use the budget's robust design (DemoBudget.pull_scales).
+        problem = problem_config or StandUpConfig(pull_scales=b.pull_scales)
+        configs = (scene_config or SceneConfig(), problem)
         summary = _build(
             rs.staging, b, quick, seed, render, configs, say, t_start, pending, real, sweep
         )
@@ -233,8 +235,6 @@ def _build(
     incomplete: list[str] = []
 
     scene_config, problem_config = configs
-    if problem_config.pull_scales == (1.0,):  # the problem's default: the budget's robust design
-        problem_config = dataclasses.replace(problem_config, pull_scales=b.pull_scales)
     say("building the TALOS scene")
     scene = build_scene(scene_config)
     say("retargeting the demonstration")
@@ -297,7 +297,8 @@ def _build(
         best_out = outcomes[best["name"]]
         extra = run_extras(
             b,
-            configs,
+            # the real recording's run and the sweep: nominal, at half the cost
+            (scene_config, dataclasses.replace(problem_config, pull_scales=(1.0,))),
             trajectory,
             scene,
             sim,

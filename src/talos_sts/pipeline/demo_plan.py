@@ -186,8 +186,10 @@ class DemoBudget:
             candidate is scored by its mean J at these strengths of the helper, so a pull that
             only stands when pulled exactly as planned loses (measured: the nominal GA's best
             pull, J 41.64, stood in 2 of 10 perturbed replays; with (0.9, 1.1), J 42.6, in 10
-            of 10). Used when the problem's own ``pull_scales`` is the default (1.0,); it
-            doubles the cost of an evaluation. :meth:`tiny` keeps (1.0,).
+            of 10). Used unless a problem config is given (``run_demo(problem_config=...)``;
+            the CLI: unless ``problem.pull_scales`` is set); it doubles the cost of an
+            evaluation. The real recording's run and the sweep stay nominal. :meth:`tiny`
+            keeps (1.0,).
     """
 
     runs: tuple[DemoRun, ...]
