@@ -82,6 +82,20 @@ def test_ik_keeps_the_com_inside_the_soles_from_seat_off_and_joints_in_range(sce
     assert value[0] < 0.0
 
 
+def test_seated_the_com_goal_only_goes_forward_and_the_trunk_does_not_lean_back(scene, demo_ik):
+    ik = demo_ik.feasibility["ik"]
+    goal = np.array(ik["com_goal_x_m"])
+    t = demo_ik.trajectory.time
+    seated = t < ik["seat_off_s"]
+    assert np.all(np.diff(goal[seated]) >= 0.0)
+    # The human's trunk flexes forward from the start; TALOS's must not lean back (it leaned
+    # back 7.6 degrees when the goal followed the angle mapping's own CoM).
+    from talos_sts.pipeline.feasibility import talos_sagittal_angles
+
+    trunk = talos_sagittal_angles(demo_ik.trajectory)["trunk"]
+    assert np.degrees(trunk[seated].min() - trunk[0]) > -1.0
+
+
 def test_feasibility_json_has_the_new_reports_and_keeps_the_old_keys(scene, demo_ik, tmp_path):
     write_retarget(demo_ik, scene, tmp_path)
     feas = json.loads((tmp_path / "feasibility.json").read_text())
