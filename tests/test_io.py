@@ -13,6 +13,7 @@ import subprocess
 import sys
 import textwrap
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -260,6 +261,18 @@ def test_kill_9_at_random_moments_never_mixes_two_sets(tmp_path: Path) -> None:
 # -- Ctrl-C, crash reports, MuJoCo's warnings -------------------------------------------------
 
 
+@pytest.fixture
+def ctrl_c_is_python_s() -> Iterator[None]:
+    """SIGINT as an interactive Python has it: a shell's background job (``cmd &``) starts
+    Python with SIGINT ignored, and then Ctrl-C is not Python's to hold back."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+@pytest.mark.usefixtures("ctrl_c_is_python_s")
 def test_defer_interrupts_holds_ctrl_c_until_the_block_ends() -> None:
     done = []
     with pytest.raises(KeyboardInterrupt), io.defer_interrupts():
