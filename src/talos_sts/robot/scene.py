@@ -121,8 +121,9 @@ class SceneConfig:
     armature: float = 0.05  # [kg m^2] reflected rotor inertia on every joint, for stiff servos
     pull_direction: str = "helper"
     helper: HelperConfig = field(default_factory=HelperConfig)
-    # TALOS's own balance (talos_sts.robot.balance): "off" is open loop, "com" corrects the ankle
-    # and hip targets from the measured centre of mass once the feet bear the weight.
+    # TALOS's own balance (talos_sts.robot.balance): "com" (the default) corrects the ankle and
+    # hip targets from the measured centre of mass once the feet bear the weight; "off" is the
+    # paper's open loop.
     balance: BalanceConfig = field(default_factory=BalanceConfig)
 
     def __post_init__(self) -> None:

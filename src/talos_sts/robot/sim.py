@@ -1,13 +1,13 @@
 """The one module that steps MuJoCo: serial and batched (threaded) rollouts of the scene.
 
-Controls are open loop and precomputed: joint position targets [rad] for every step, the
+Controls are precomputed: joint position targets [rad] for every step, the
 pull magnitude [N] per hand for every step and, with a helper in front, the pose of the helper's
 mocap body (its orientation is the pull's direction), planned from the targets
 (:meth:`TalosScene.pull_plan`). ``mujoco.rollout`` runs a whole batch of candidate
 pulls in C threads with no Python per step; the serial path is the same physics stepped from
 Python, kept as the reference the batched path is tested against.
 
-With TALOS's own balance on (``scene.balance.mode = "com"``, :mod:`talos_sts.robot.balance`) the
+With TALOS's balance on (``scene.balance.mode = "com"``, the default, :mod:`.balance`) the
 joint targets are corrected from the measured centre of mass: the batch is rolled forward in
 chunks of ``chunk_steps`` steps, each chunk one ``mujoco.rollout`` call in C threads (the
 persistent pool), and between chunks the correction of every rollout is computed in NumPy from
