@@ -10,10 +10,12 @@ import numpy as np
 import pytest
 
 from talos_sts.errors import RetargetError
-from talos_sts.pipeline.ik import signed_distance, solve_motion, support_polygon
+from talos_sts.pipeline.ik import com_goal, signed_distance, solve_motion, support_polygon
 from talos_sts.pipeline.retarget import RetargetConfig, Retargeted, retarget_file, write_retarget
+from talos_sts.problem.standup import StandUpConfig, StandUpProblem
 from talos_sts.robot.kinematics import SIDES, feet_fixed_qpos
 from talos_sts.robot.scene import TalosScene
+from talos_sts.robot.verdict import judge
 from tests.test_motion_real import REAL, needs_real
 
 
@@ -136,12 +138,70 @@ def test_the_angles_method_is_kept_and_departs_less_from_the_human(scene, demo_i
     assert ik > res.feasibility["com_margin"]["min_after_seat_off_m"]
 
 
+@pytest.fixture(scope="module")
+def real_ik(scene: TalosScene) -> Retargeted:
+    if not REAL.exists():
+        pytest.skip(f"the real recording is not at {REAL}")
+    return _timed(str(REAL), scene)
+
+
 @needs_real
-def test_the_real_recording_retargets_with_the_com_over_the_feet(scene):
-    res = _timed(str(REAL), scene)
-    margin = res.feasibility["com_margin"]
+def test_the_real_recording_retargets_with_the_com_over_the_feet(real_ik):
+    margin = real_ik.feasibility["com_margin"]
     assert margin["inside_after_seat_off"], margin["min_after_seat_off_m"]
-    assert res.feasibility["quasi_static_torques"]["joints_over_limit"] == []
+    assert real_ik.feasibility["quasi_static_torques"]["joints_over_limit"] == []
+
+
+def _style_running_past_the_heels(t: np.ndarray) -> np.ndarray:
+    """A style CoM path [m] like the real recording's: seated at -0.12 m, leaning on to +0.04 m
+    past seat-off (1.2 s) at 0.3 m/s, then back to -0.08 m standing."""
+    lean = -0.12 + 0.16 / (1.0 + np.exp(-(t - 1.1) / 0.12))
+    return np.where(t < 1.5, lean, lean - 0.12 * np.clip((t - 1.5) / 0.8, 0.0, 1.0))
+
+
+def test_a_style_that_leans_past_the_heels_is_brought_to_rest_over_them_at_seat_off():
+    t = np.arange(0.0, 2.5, 0.01)
+    style = _style_running_past_the_heels(t)
+    lo, hi = -0.0865, 0.0745  # TALOS's soles less 3 cm
+    goal = com_goal(t, style, 1.2, lo, hi, approach_s=1.0, release_s=0.6)
+    k = int(np.searchsorted(t, 1.2))
+    assert style[k] > lo + 0.05  # the style would cross seat-off 5 cm past the heel point
+    assert goal[k] == pytest.approx(lo, abs=1e-9)
+    speed = np.gradient(goal, t)
+    assert abs(speed[k]) < 0.01 and np.all(speed[t < 1.2] >= -1e-9)  # at rest, never back
+    assert np.all(goal[t < 0.2] == style[0])  # seated until the approach starts
+    later = t >= 1.8  # after the release the style is followed again, within the soles
+    assert np.allclose(goal[later], np.clip(style[later], lo, hi))
+
+
+def test_a_style_that_reaches_seat_off_behind_the_heels_keeps_its_own_path():
+    t = np.arange(0.0, 2.5, 0.01)
+    style = _style_running_past_the_heels(t) - 0.2  # 0.16 m behind the heel point at seat-off
+    goal = com_goal(t, style, 1.2, -0.0865, 0.0745)
+    k = int(np.searchsorted(t, 1.2))
+    assert goal[k] == pytest.approx(-0.0865)  # shifted onto the heel point, as before
+    assert np.all(np.diff(goal[: k + 1]) >= 0.0)
+    assert goal[0] == pytest.approx(style[0])
+
+
+@needs_real
+def test_the_real_recordings_plan_reaches_seat_off_at_rest_over_the_heels(real_ik):
+    margin = real_ik.feasibility["com_margin"]
+    t, com_x = np.asarray(margin["time_s"]), np.asarray(margin["com_x_m"])
+    k = int(np.searchsorted(t, margin["seat_off_s"]))
+    heel = margin["support_polygon_x_m"][0]
+    assert com_x[k] - heel == pytest.approx(RetargetConfig().com_margin_m, abs=0.01)
+    assert abs(np.gradient(com_x, t)[k]) < 0.05  # [m/s]; the human's own style: 0.3 m/s
+
+
+@needs_real
+def test_on_the_real_recording_talos_stands_unaided_and_with_an_early_pull(scene, real_ik):
+    # Before the plan came to rest at seat-off, TALOS fell over its toes with or without any
+    # pull (head 0.7 m at the end): the hip and torso pitch servos saturated holding the trunk.
+    problem = StandUpProblem(scene, real_ik.trajectory, StandUpConfig())
+    pulls = np.array([[0.0] * 6, [0.0, 25.0, 0.0, 0.0, 0.0, 0.0]])  # [N] RBF weights
+    verdicts = judge(scene, problem.simulate(pulls), problem.sim)
+    assert [v.stood for v in verdicts] == [True, True], [v.reasons for v in verdicts]
 
 
 def test_an_impossible_com_goal_is_the_packages_own_error(scene):

@@ -12,7 +12,16 @@ sample, a differential IK on a copy of the scene's MuJoCo model with mink (solve
   the pelvis may pitch (the human's anterior tilt), the torso lean;
 * **CoM** (horizontal part only): the angle mapping's own CoM path, shifted progressively from
   the start so that by seat-off it is over the feet (``com_margin_m`` inside the heel edge at
-  least), and clamped after seat-off within the soles' box less the margin;
+  least), and clamped after seat-off within the soles' box less the margin. Where the style
+  reaches seat-off further forward than that heel point (the human leaning on over the feet,
+  as the real OpenCap recording does: 10 cm further, still moving at 0.3 m/s), the goal
+  instead arrives at the heel point *at rest*, by a minimum-jerk approach over the
+  ``approach_s`` before seat-off, and blends back into the style over ``release_s`` after
+  it. Why: seated, TALOS's feet carry no load, so nothing brakes the CoM at seat-off; arriving
+  forward and moving, it ran 7 cm past the plan within 0.1 s, the hip and torso pitch
+  servos saturated holding the trunk, and TALOS fell over its toes whatever the pull or the
+  time scale (1.5-2.5). Arriving at rest over the heels it stands up, unaided to within a
+  1.5 cm heel lift, and with an early pull robustly;
 * **posture**: toward the human's angles mapped onto TALOS (the style); lateral joints (hip
   yaw and roll, ankle roll, torso yaw, head, wrists, grippers) held at their seated values;
 * **limits**: every joint range (mink's ConfigurationLimit).
@@ -199,7 +208,7 @@ def solve_motion(
     mujoco.mj_comPos(model, data)
     lo_x, hi_x = _com_bounds(model, data, com_margin_m)
     com_style = _style_com(scene, model, time, posture, posture_names)
-    goal = _com_goal(time, com_style, seat_off_s, lo_x, hi_x)
+    goal = com_goal(time, com_style, seat_off_s, lo_x, hi_x)
     if com_goal_x is not None:
         goal = np.asarray(com_goal_x, dtype=float).copy()
     values, qpos, com_x, displacement, tilt = _track(
@@ -261,24 +270,28 @@ def _style_com(
     return com_style
 
 
-def _com_goal(
+def com_goal(
     time: NDArray[np.float64],
     com_style: NDArray[np.float64],
     seat_off_s: float,
     lo_x: float,
     hi_x: float,
+    approach_s: float = 1.0,
+    release_s: float = 0.6,
 ) -> NDArray[np.float64]:
     """The CoM goal from the style (module doc): over the soles from seat-off, eased onto them
-    before it, and only ever forward while seated."""
+    before it, and only ever forward while seated; at rest over the heel point at seat-off
+    where the style would carry it further forward."""
     k_so = int(np.searchsorted(time, seat_off_s))
     k_so = min(max(k_so, 0), time.size - 1)
-    goal = np.clip(com_style, None, hi_x)
     after = time >= seat_off_s
+    if com_style[k_so] > lo_x and time[k_so] > time[0]:
+        return _rest_at_seat_off(time, com_style, time[k_so], lo_x, hi_x, approach_s, release_s)
+    goal = np.clip(com_style, None, hi_x)
     goal[after] = np.clip(com_style[after], lo_x, hi_x)
     shift = float(np.clip(com_style[k_so], lo_x, hi_x) - com_style[k_so])
     if time[k_so] > time[0]:
-        u = np.clip((time - time[0]) / (time[k_so] - time[0]), 0.0, 1.0)
-        ramp = u**3 * (10 - 15 * u + 6 * u**2)
+        ramp = _min_jerk((time - time[0]) / (time[k_so] - time[0]))
         goal[~after] = np.clip(com_style[~after] + shift * ramp[~after], None, hi_x)
     # Seated, the CoM only travels forward, as the human's trunk flexion carries it: the angle
     # mapping blends into the human's seated legs (another knee angle and shank tilt), which
@@ -286,6 +299,32 @@ def _com_goal(
     # and TALOS would rock back on the seat.
     goal[~after] = np.maximum.accumulate(goal[~after])
     return goal
+
+
+def _min_jerk(u: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The minimum-jerk ramp 0 -> 1 of u (clipped to [0, 1]), at rest at both ends."""
+    u = np.clip(u, 0.0, 1.0)
+    return np.asarray(u**3 * (10 - 15 * u + 6 * u**2))
+
+
+def _rest_at_seat_off(
+    time: NDArray[np.float64],
+    com_style: NDArray[np.float64],
+    t_so: float,
+    lo_x: float,
+    hi_x: float,
+    approach_s: float,
+    release_s: float,
+) -> NDArray[np.float64]:
+    """The goal that reaches the heel point ``lo_x`` at rest at seat-off ``t_so`` [s] (T,):
+    from the seated CoM, minimum jerk over the ``approach_s`` before; then back into the style
+    (clipped to the soles' box) over ``release_s``."""
+    x0 = float(com_style[0])
+    t0 = max(float(time[0]), t_so - approach_s)
+    before = x0 + (lo_x - x0) * _min_jerk((time - t0) / max(t_so - t0, 1e-9))
+    style = np.clip(com_style, lo_x, hi_x)
+    after = lo_x + (style - lo_x) * _min_jerk((time - t_so) / max(release_s, 1e-9))
+    return np.where(time < t_so, before, after)
 
 
 def _ik_tasks(
