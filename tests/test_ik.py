@@ -140,8 +140,8 @@ def test_the_angles_method_is_kept_and_departs_less_from_the_human(scene, demo_i
 
 @pytest.fixture(scope="module")
 def real_ik(scene: TalosScene) -> Retargeted:
-    if not REAL.exists():
-        pytest.skip(f"the real recording is not at {REAL}")
+    if REAL is None:
+        pytest.skip("the real recording is not beside this checkout")
     return _timed(str(REAL), scene)
 
 
