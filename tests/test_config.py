@@ -95,6 +95,12 @@ def test_integers_are_accepted_where_numbers_are_expected() -> None:
     assert cfg.upper == 200.0 and isinstance(cfg.upper, float)
 
 
+def test_a_list_field_takes_commas_or_one_number_from_the_command_line():
+    raw = parse_overrides(["problem.pull_scales=0.9,1.1", "problem.pull_shifts_s=0.1"], ["problem"])
+    cfg = from_dict(StandUpConfig, raw["problem"])
+    assert cfg.pull_scales == (0.9, 1.1) and cfg.pull_shifts_s == (0.1,)
+
+
 # -- every value is checked whatever its source ----------------------------------------------
 
 NAN, INF = float("nan"), float("inf")
@@ -116,6 +122,8 @@ NAN, INF = float("nan"), float("inf")
         (StandUpConfig, {"pull_scales": [1.0, NAN]}, "StandUpConfig.pull_scales[1] must be > 0"),
         (StandUpConfig, {"pull_scales": [0.0]}, "pull_scales[0] must be > 0 and <= 5"),
         (StandUpConfig, {"pull_scales": []}, "pull_scales must be a list of 1 to 10 numbers"),
+        (StandUpConfig, {"pull_scales": "0.9,x"}, "pull_scales takes a list of numbers, e.g."),
+        (StandUpConfig, {"pull_scales": True}, "StandUpConfig.pull_scales takes a list of numbers"),
         (StandUpConfig, {"pull_shifts_s": [1.5]}, "pull_shifts_s[0] must be >= -1 and <= 1 s"),
         (StandUpConfig, {"pull_shifts_s": [INF]}, "pull_shifts_s[0] must be >= -1 and <= 1 s"),
         (StandUpConfig, {"pull_scales": [1.0] * 6, "pull_shifts_s": [0.0] * 5}, "at most 25"),

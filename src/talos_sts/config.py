@@ -300,12 +300,29 @@ def from_dict(cls: type[T], data: Mapping[str, Any]) -> T:
             if typing.get_origin(hint) is not tuple:
                 raise ConfigError(f"{where} takes one value, not a list; got {value!r}")
             kwargs[name] = tuple(tuple(v) if isinstance(v, list) else v for v in value)
+        elif typing.get_origin(hint) is tuple:
+            kwargs[name] = _number_list(where, value)
         else:
             kwargs[name] = _scalar(where, hint, value)
     try:
         return cls(**kwargs)
     except TypeError as exc:
         raise ConfigError(f"bad {cls.__name__}: {exc}") from exc
+
+
+def _number_list(where: str, value: Any) -> tuple[Any, ...]:
+    """A list field given one value: a number is a list of one, and ``"0.9,1.1"`` (what a
+    shell passes for ``--set problem.pull_scales=0.9,1.1``) a list of numbers."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return (value,)
+    if isinstance(value, str):
+        parsed = [parse_value(v.strip()) for v in value.split(",")]
+        if parsed and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in parsed):
+            return tuple(parsed)
+    raise ConfigError(
+        f"{where} takes a list of numbers, e.g. {where.rsplit('.', 1)[-1]}=[0.9, 1.1] or "
+        f"0.9,1.1; got {value!r}"
+    )
 
 
 def _scalar(where: str, hint: Any, value: Any) -> Any:
