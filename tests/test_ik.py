@@ -10,7 +10,13 @@ import numpy as np
 import pytest
 
 from talos_sts.errors import RetargetError
-from talos_sts.pipeline.ik import com_goal, signed_distance, solve_motion, support_polygon
+from talos_sts.pipeline.ik import (
+    SEAT_OFF_REST_M,
+    com_goal,
+    signed_distance,
+    solve_motion,
+    support_polygon,
+)
 from talos_sts.pipeline.retarget import RetargetConfig, Retargeted, retarget_file, write_retarget
 from talos_sts.problem.standup import StandUpConfig, StandUpProblem
 from talos_sts.robot.kinematics import SIDES, feet_fixed_qpos
@@ -163,10 +169,10 @@ def test_a_style_that_leans_past_the_heels_is_brought_to_rest_over_them_at_seat_
     t = np.arange(0.0, 2.5, 0.01)
     style = _style_running_past_the_heels(t)
     lo, hi = -0.0865, 0.0745  # TALOS's soles less 3 cm
-    goal = com_goal(t, style, 1.2, lo, hi, approach_s=1.0, release_s=0.6)
+    goal = com_goal(t, style, 1.2, lo, hi, rest_x=lo - 0.02, approach_s=1.0, release_s=0.6)
     k = int(np.searchsorted(t, 1.2))
     assert style[k] > lo + 0.05  # the style would cross seat-off 5 cm past the heel point
-    assert goal[k] == pytest.approx(lo, abs=1e-9)
+    assert goal[k] == pytest.approx(lo - 0.02, abs=1e-9)
     speed = np.gradient(goal, t)
     assert abs(speed[k]) < 0.01 and np.all(speed[t < 1.2] >= -1e-9)  # at rest, never back
     assert np.all(goal[t < 0.2] == style[0])  # seated until the approach starts
@@ -190,7 +196,7 @@ def test_the_real_recordings_plan_reaches_seat_off_at_rest_over_the_heels(real_i
     t, com_x = np.asarray(margin["time_s"]), np.asarray(margin["com_x_m"])
     k = int(np.searchsorted(t, margin["seat_off_s"]))
     heel = margin["support_polygon_x_m"][0]
-    assert com_x[k] - heel == pytest.approx(RetargetConfig().com_margin_m, abs=0.01)
+    assert com_x[k] - heel == pytest.approx(SEAT_OFF_REST_M, abs=0.005)
     assert abs(np.gradient(com_x, t)[k]) < 0.05  # [m/s]; the human's own style: 0.3 m/s
 
 

@@ -14,14 +14,15 @@ sample, a differential IK on a copy of the scene's MuJoCo model with mink (solve
   the start so that by seat-off it is over the feet (``com_margin_m`` inside the heel edge at
   least), and clamped after seat-off within the soles' box less the margin. Where the style
   reaches seat-off further forward than that heel point (the human leaning on over the feet,
-  as the real OpenCap recording does: 10 cm further, still moving at 0.3 m/s), the goal
-  instead arrives at the heel point *at rest*, by a minimum-jerk approach over the
-  ``approach_s`` before seat-off, and blends back into the style over ``release_s`` after
-  it. Why: seated, TALOS's feet carry no load, so nothing brakes the CoM at seat-off; arriving
-  forward and moving, it ran 7 cm past the plan within 0.1 s, the hip and torso pitch
-  servos saturated holding the trunk, and TALOS fell over its toes whatever the pull or the
-  time scale (1.5-2.5). Arriving at rest over the heels it stands up, unaided to within a
-  1.5 cm heel lift, and with an early pull robustly;
+  as the real OpenCap recording does: 8 cm further, still moving at 0.3 m/s), the goal
+  instead arrives *at rest* at seat-off, ``SEAT_OFF_REST_M`` (1 cm) inside the heel edge, by
+  a minimum-jerk approach over the ``approach_s`` (1 s) before seat-off, and blends back into
+  the style (within the soles less the margin) over ``release_s`` (0.6 s) after it. Why:
+  seated, TALOS's feet carry no load, so nothing brakes the CoM at seat-off; arriving forward
+  and moving, it ran 7 cm past the plan within 0.1 s, the hip and torso pitch servos
+  saturated holding the trunk, and TALOS fell over its toes whatever the pull or the time
+  scale (1.5-2.5). Arriving at rest over the heels it stands up, unaided and with the
+  pulls the solvers find;
 * **posture**: toward the human's angles mapped onto TALOS (the style); lateral joints (hip
   yaw and roll, ankle roll, torso yaw, head, wrists, grippers) held at their seated values;
 * **limits**: every joint range (mink's ConfigurationLimit).
@@ -54,6 +55,14 @@ from numpy.typing import NDArray
 from talos_sts.errors import RetargetError
 from talos_sts.robot.kinematics import SHOULDER_FLEXION_SIGN, SIDES, shoulder_step
 from talos_sts.robot.scene import TalosScene
+
+#: [m] inside the heel edge: where the CoM goal comes to rest at seat-off when the human's CoM
+#: would cross seat-off further forward (module doc). Measured on the real OpenCap recording
+#: (GA and SLSQP, m = 6, 1200 evaluations): resting 1 cm inside the heels, the pulls found stood
+#: in 8 and 9 of 10 perturbed replays; 3 cm inside (``com_margin_m``), in 7 and 6: the farther
+#: back TALOS leaves the seat, the more forward momentum (the rise's, a late or strong pull's)
+#: its soles can absorb before a heel lifts.
+SEAT_OFF_REST_M = 0.01
 
 # Joints the sagittal motion drives (the posture task pulls them to the human's style); every
 # other joint is held at its seated value.
@@ -208,7 +217,8 @@ def solve_motion(
     mujoco.mj_comPos(model, data)
     lo_x, hi_x = _com_bounds(model, data, com_margin_m)
     com_style = _style_com(scene, model, time, posture, posture_names)
-    goal = com_goal(time, com_style, seat_off_s, lo_x, hi_x)
+    rest_x = lo_x - com_margin_m + min(com_margin_m, SEAT_OFF_REST_M)
+    goal = com_goal(time, com_style, seat_off_s, lo_x, hi_x, rest_x)
     if com_goal_x is not None:
         goal = np.asarray(com_goal_x, dtype=float).copy()
     values, qpos, com_x, displacement, tilt = _track(
@@ -276,17 +286,21 @@ def com_goal(
     seat_off_s: float,
     lo_x: float,
     hi_x: float,
+    rest_x: float | None = None,
     approach_s: float = 1.0,
     release_s: float = 0.6,
 ) -> NDArray[np.float64]:
-    """The CoM goal from the style (module doc): over the soles from seat-off, eased onto them
-    before it, and only ever forward while seated; at rest over the heel point at seat-off
-    where the style would carry it further forward."""
+    """The CoM goal [m] (T,) from the style (module doc): inside ``[lo_x, hi_x]`` from
+    seat-off, eased onto it before, and only ever forward while seated; where the style would
+    cross seat-off ahead of ``lo_x``, at rest at seat-off at ``rest_x`` (default ``lo_x``)."""
     k_so = int(np.searchsorted(time, seat_off_s))
     k_so = min(max(k_so, 0), time.size - 1)
     after = time >= seat_off_s
     if com_style[k_so] > lo_x and time[k_so] > time[0]:
-        return _rest_at_seat_off(time, com_style, time[k_so], lo_x, hi_x, approach_s, release_s)
+        rest = lo_x if rest_x is None else rest_x
+        return _rest_at_seat_off(
+            time, com_style, time[k_so], rest, (lo_x, hi_x), approach_s, release_s
+        )
     goal = np.clip(com_style, None, hi_x)
     goal[after] = np.clip(com_style[after], lo_x, hi_x)
     shift = float(np.clip(com_style[k_so], lo_x, hi_x) - com_style[k_so])
@@ -311,19 +325,19 @@ def _rest_at_seat_off(
     time: NDArray[np.float64],
     com_style: NDArray[np.float64],
     t_so: float,
-    lo_x: float,
-    hi_x: float,
+    rest_x: float,
+    box: tuple[float, float],
     approach_s: float,
     release_s: float,
 ) -> NDArray[np.float64]:
-    """The goal that reaches the heel point ``lo_x`` at rest at seat-off ``t_so`` [s] (T,):
-    from the seated CoM, minimum jerk over the ``approach_s`` before; then back into the style
-    (clipped to the soles' box) over ``release_s``."""
+    """The goal that reaches ``rest_x`` [m] at rest at seat-off ``t_so`` [s] (T,): from the
+    seated CoM, minimum jerk over the ``approach_s`` before; then into the style, clipped to
+    the soles' ``box`` (lo, hi), over ``release_s``."""
     x0 = float(com_style[0])
     t0 = max(float(time[0]), t_so - approach_s)
-    before = x0 + (lo_x - x0) * _min_jerk((time - t0) / max(t_so - t0, 1e-9))
-    style = np.clip(com_style, lo_x, hi_x)
-    after = lo_x + (style - lo_x) * _min_jerk((time - t_so) / max(release_s, 1e-9))
+    before = x0 + (rest_x - x0) * _min_jerk((time - t0) / max(t_so - t0, 1e-9))
+    style = np.clip(com_style, *box)
+    after = rest_x + (style - rest_x) * _min_jerk((time - t_so) / max(release_s, 1e-9))
     return np.where(time < t_so, before, after)
 
 
