@@ -219,8 +219,10 @@ class DemoBudget:
     @classmethod
     def full(cls) -> DemoBudget:
         """SLSQP until it converges (capped at 400 / 420 evaluations), GA 1200, CMA-ES 600, each
-        evaluation two replays (robust design, ``pull_scales``); the real recording's GA 600
-        (population 30); the sweep three seats of 120 CMA-ES evaluations (nominal)."""
+        evaluation two replays (robust design, ``pull_scales``); the real recording's GA 1200
+        with the CLI's defaults (population 50), the must-show run ``optimize --solver ga --rbf 6
+        --max-evals 1200 --seed 0 --motion FILE`` itself; the sweep three seats of 120 CMA-ES
+        evaluations (nominal)."""
         return cls(
             runs=(
                 DemoRun("slsqp_m6", "slsqp", 6, 400, {"maxiter": 100}),
@@ -230,7 +232,7 @@ class DemoBudget:
                 DemoRun("slsqp_m20", "slsqp", 20, 420, {"maxiter": 100}),
                 DemoRun("cmaes_m6", "cmaes", 6, 600, {"sigma0": 0.25}),
             ),
-            real_run=DemoRun(REAL_RUN_NAME, "ga", 6, 600, {"pop_size": 30, "max_gen": 19}),
+            real_run=DemoRun(REAL_RUN_NAME, "ga", 6, 1200, {}),
             sweep=DemoSweep((0.33, 0.36, 0.39), "cmaes", 6, 120, {"sigma0": 0.25}),
         )
 
