@@ -1,5 +1,7 @@
 """Simulate less (problem.early_stop): a fallen candidate leaves the batch, one that does not fall
-is simulated fully and bit for bit as without early stop; J stays finite and deterministic."""
+is simulated fully and bit for bit as without early stop; J stays finite and deterministic.
+And exactly (problem.cost_bound_stop): J on a rollout's first steps bounds its J, a candidate
+over the GA's bound stops and the GA's run is the same."""
 
 from __future__ import annotations
 
@@ -9,10 +11,13 @@ import numpy as np
 import pytest
 
 from talos_sts.errors import ConfigError
+from talos_sts.optimize import minimize
+from talos_sts.problem.cost_bound import CostBound
+from talos_sts.problem.costs import CostWeights, total_cost
 from talos_sts.problem.standup import StandUpConfig, StandUpProblem
 from talos_sts.problem.trajectory import builtin_standup
 from talos_sts.robot.balance import BalanceConfig
-from talos_sts.robot.early_stop import EARLY_STOP_PENALTY, EarlyStop, early_stop_penalty
+from talos_sts.robot.early_stop import EARLY_STOP_PENALTY, EarlyStop, Series, early_stop_penalty
 from talos_sts.robot.scene import TalosScene
 from talos_sts.robot.sim import Simulator
 
@@ -106,3 +111,117 @@ def test_early_stop_is_validated_like_the_other_fields():
     assert StandUpConfig().early_stop is False
     with pytest.raises(ConfigError, match="early_stop"):
         StandUpConfig(early_stop="yes")  # type: ignore[arg-type]
+
+
+# -- the cost-bound stop (problem.cost_bound_stop, talos_sts.problem.cost_bound) ----------------
+
+
+def _partial_costs(p: StandUpProblem, X: np.ndarray, steps: list[int]) -> np.ndarray:
+    """J of every row of X on its first ``steps`` steps (len(steps), n), from a full rollout."""
+    r = p.simulate(X)
+    out = []
+    for k in steps:
+        s = slice(0, k)
+        series = Series(r.sensordata[:, s], r.qpos[:, s], r.qvel[:, s], r.ctrl[:, s])
+        out.append(total_cost(p.terms_of(X, series), p.config.k)[0])
+    return np.array(out)
+
+
+def test_j_on_the_first_steps_only_grows_and_bounds_the_final_j_with_every_term(scene, sim):
+    k = CostWeights(torque=1.0, hand_contact=1e-3)  # the two extra terms active too
+    p = StandUpProblem(scene, builtin_standup(scene), StandUpConfig(m=4, settle_s=0.2, k=k), sim)
+    X = np.array([[0.0] * 4, [120.0, 60.0, 30.0, 10.0], [300.0] * 4])
+    steps = [1, 20, 200, 600, 1000, p.n_steps - 1, p.n_steps]
+    partial = _partial_costs(p, X, steps)
+    final = p.evaluate(X).fun
+    assert np.all(np.diff(partial, axis=0) >= 0.0)
+    np.testing.assert_allclose(partial[-1], final, rtol=1e-12)
+    assert np.all(partial[:-1] <= final)
+    assert np.all(partial[0] >= total_cost(p.terms_of(X, p.simulate(X)), k)[1][:, 3])  # K4 f4
+
+
+@pytest.fixture(scope="module")
+def bounded(scene, sim):
+    traj = builtin_standup(scene)
+    cfg = StandUpConfig(m=4, settle_s=0.2)
+    return (
+        StandUpProblem(scene, traj, cfg, sim),
+        StandUpProblem(scene, traj, dataclasses.replace(cfg, cost_bound_stop=True), sim),
+    )
+
+
+def test_a_candidate_under_its_bound_gets_its_exact_j_and_one_over_it_stops_above_it(bounded):
+    full, cut = bounded
+    assert cut.accepts_bound and not full.accepts_bound
+    X = np.array([[0.0] * 4, [40.0, 20.0, 0.0, 0.0], [300.0] * 4])
+    exact = full.evaluate(X).fun
+    bound = np.array([exact[0] + 1.0, exact[1] / 2, exact[2] / 3])
+    steps0 = cut.steps_simulated
+    ev = cut.evaluate(X, bound=bound)
+    stopped = cut.last_bound_stopped
+    assert stopped is not None and stopped.tolist() == [False, True, True]
+    assert ev.fun[0] == exact[0]  # bit for bit
+    assert np.all(ev.fun[1:] > bound[1:]) and np.all(np.isfinite(ev.fun))
+    assert cut.steps_simulated - steps0 < 3 * cut.n_steps
+    # deterministic, whatever the batch; no bound (or an infinite one): the exact J
+    assert cut.evaluate(X[1:2], bound=bound[1:2]).fun[0] == ev.fun[1]
+    assert np.array_equal(cut.evaluate(X).fun, exact)
+    assert np.array_equal(cut.evaluate(X, bound=np.inf).fun, exact)
+    # a problem without cost_bound_stop ignores a bound
+    assert np.array_equal(full.evaluate(X, bound=bound).fun, exact)
+
+
+@pytest.mark.parametrize("robust", ["mean", "max"])
+def test_a_robust_candidate_stops_on_its_mean_or_worst_replays_bound(scene, sim, robust):
+    cfg = StandUpConfig(m=4, settle_s=0.1, pull_scales=(0.8, 1.2), robust=robust)
+    traj = builtin_standup(scene)
+    full = StandUpProblem(scene, traj, cfg, sim)
+    cut = StandUpProblem(scene, traj, dataclasses.replace(cfg, cost_bound_stop=True), sim)
+    X = np.array([[30.0, 10.0, 0.0, 0.0], [200.0] * 4])
+    exact = full.evaluate(X).fun
+    ev = cut.evaluate(X, bound=np.array([exact[0], 0.5 * exact[1]]))
+    assert ev.fun[0] == exact[0]  # at its bound, not over it: exact
+    assert ev.fun[1] > 0.5 * exact[1]
+    assert cut.last_bound_stopped is not None
+    assert cut.last_bound_stopped.tolist() == [False, False, True, True]  # both replays
+
+
+def test_the_bound_aggregates_replays_as_the_cost_does_and_ignores_nan():
+    rows = np.array([1.0, 5.0, 2.0, 2.0, np.nan, 9.0])  # 3 candidates x 2 replays
+    series = Series(*(np.zeros((6, 3, 1)) for _ in range(4)))
+    bound = np.array([2.5, 2.5, 2.5])
+    mean = CostBound(lambda s: rows, bound, 2, "mean")
+    np.testing.assert_array_equal(mean.lower_bound(series), [3.0, 2.0, np.nan])
+    live = np.ones(6, dtype=bool)
+    assert mean(series, live).tolist() == [True, True, False, False, False, False]
+    worst = CostBound(lambda s: rows, bound, 2, "max")
+    live[1] = False  # a replay already dropped (by the fall test) is not dropped again
+    assert worst(series, live).tolist() == [True, False, False, False, False, False]
+    assert worst.stopped_at.tolist() == [3, -1, -1, -1, -1, -1]
+    # just at the bound (within the rounding margin) is not over it
+    at = CostBound(lambda s: np.array([2.5 * (1 + 1e-12)]), np.array([2.5]), 1, "mean")
+    assert not at(series, np.ones(1, dtype=bool)).any()
+
+
+@pytest.mark.parametrize("early_stop", [False, True])
+def test_the_ga_finds_the_same_best_with_and_without_the_cost_bound(scene, sim, early_stop):
+    traj = builtin_standup(scene)
+    cfg = StandUpConfig(m=4, settle_s=0.2, early_stop=early_stop)
+    opts = {"pop_size": 8, "stall_generations": None}
+    runs = []
+    for on in (False, True):
+        p = StandUpProblem(scene, traj, dataclasses.replace(cfg, cost_bound_stop=on), sim)
+        runs.append((minimize(p, "ga", seed=3, max_evals=48, options=opts), p))
+    (a, pa), (b, pb) = runs
+    assert pb.bound_stopped > 0 and pa.bound_stopped == 0
+    assert pb.steps_simulated < pa.steps_simulated
+    np.testing.assert_array_equal(a.x, b.x)
+    assert a.fun == b.fun
+    np.testing.assert_array_equal(a.history.best_fun, b.history.best_fun)
+
+
+def test_the_cost_bound_stop_is_off_by_default_and_validated():
+    assert StandUpConfig().cost_bound_stop is False
+    assert StandUpProblem.accepts_bound is False
+    with pytest.raises(ConfigError, match="cost_bound_stop"):
+        StandUpConfig(cost_bound_stop=1)  # type: ignore[arg-type]

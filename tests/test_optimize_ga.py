@@ -107,3 +107,56 @@ def test_max_evals_must_allow_the_initial_population() -> None:
     p = FunctionProblem(sphere, lower=[-2, -2], upper=[2, 2])
     with pytest.raises(ConfigError, match="first batch"):
         minimize(p, "ga", max_evals=10, options=GAOptions(pop_size=20))
+
+
+class _Bounded(FunctionProblem):
+    """A problem that takes the GA's cost bound and answers every row above its bound with the
+    least it may (just above the bound), as a problem that stops such rows early would."""
+
+    accepts_bound = True
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.bounds: list[FloatArray | None] = []
+        self.cut = 0
+
+    def evaluate(self, X: FloatArray, bound: FloatArray | None = None) -> Any:
+        ev = super().evaluate(X)
+        self.bounds.append(None if bound is None else np.asarray(bound).copy())
+        if bound is None:
+            return ev
+        over = ev.fun > bound
+        self.cut += int(over.sum())
+        fun = np.where(over, np.nextafter(bound, np.inf), ev.fun)
+        return type(ev)(fun, constraints=ev.constraints, constraint_names=ev.constraint_names)
+
+
+def test_offspring_above_the_survival_bound_may_be_cut_short_without_changing_the_run() -> None:
+    kw: dict[str, Any] = {"lower": [-2] * 4, "upper": [2] * 4, "x0": [0.0] * 4}
+    plain = FunctionProblem(rosenbrock, **kw)
+    bounded = _Bounded(rosenbrock, **kw)
+    opts = GAOptions(pop_size=12, max_gen=25, stall_generations=None)
+    a = minimize(plain, "ga", seed=4, options=opts)
+    b = minimize(bounded, "ga", seed=4, options=opts)
+    assert bounded.cut > 50  # many offspring were answered with a made-up cost
+    np.testing.assert_array_equal(a.x, b.x)
+    assert a.fun == b.fun and a.nfev == b.nfev
+    np.testing.assert_array_equal(a.history.best_fun, b.history.best_fun)
+    # no bound for the initial population, then one per offspring: the worst survivor's cost
+    assert bounded.bounds[0] is None
+    assert all(bd is not None and np.all(bd == bd[0]) for bd in bounded.bounds[1:])
+
+
+def test_no_survival_bound_while_a_member_of_the_population_is_infeasible() -> None:
+    # x0 + x1 >= 3 (via A x <= b) is infeasible for most of the initial population
+    p = _Bounded(sphere, lower=[-2, -2], upper=[2, 2], x0=[1.9, 1.9], A_ub=[[-1, -1]], b_ub=[-3])
+    minimize(p, "ga", seed=0, options=GAOptions(pop_size=10, max_gen=15))
+    assert p.bounds[1] is None  # the first generation's parents are mostly infeasible
+    assert any(bd is not None for bd in p.bounds)  # once all are feasible, the bound is given
+
+
+def test_a_problem_that_takes_no_bound_gets_none() -> None:
+    spy = Spy(sphere)
+    p = FunctionProblem(spy, lower=[-2] * 3, upper=[2] * 3)
+    minimize(p, "ga", options=GAOptions(pop_size=8, max_gen=3))  # Spy takes no bound keyword
+    assert len(spy.batches) == 4

@@ -13,6 +13,15 @@ lost). The initial population is uniform in the box, with the problem's ``x0`` a
 member unless ``include_x0=False``. Constraints (nonlinear ``g(x) >= 0`` and linear
 ``A x <= b``) are passed to pymoo as ``G <= 0`` and handled by this feasibility-first ranking.
 
+Offspring are evaluated with a cost bound (:mod:`.problem`; used only by a problem that accepts
+one): the cost of the population's worst member while every member is feasible. Survival keeps
+the ``pop_size`` best of parents and offspring, feasible ones first (pymoo's
+``FitnessSurvival``: a lexicographic sort by violation, then cost), so an offspring whose cost is
+above that bound ranks behind all ``pop_size`` parents and never survives, feasible or not; the
+value it is given then changes nothing the GA does next (selection only sees survivors,
+duplicates are rejected on X before evaluation), nor the best point. With an infeasible member,
+or fewer than ``pop_size`` members, there is no bound.
+
 Stops after ``max_gen`` generations (``success=False``, as SciPy reports iteration limits), when
 the best cost improved by less than ``ftol * max(1, |J|)`` (and the best violation by less than
 the feasibility tolerance) over ``stall_generations`` generations (``success=True``), or when
@@ -146,6 +155,19 @@ def binary_tournament(
     return winner[:, None].astype(int)
 
 
+def survival_bound(pop: Any, pop_size: int) -> float | None:
+    """The cost above which an offspring cannot survive this generation (see the module
+    docstring): the largest cost of a population of ``pop_size`` feasible members; ``None``
+    when there is no such bound (no population yet, fewer members, or an infeasible one)."""
+    if pop is None or len(pop) < pop_size:
+        return None
+    F = np.asarray(pop.get("F"), dtype=np.float64).reshape(len(pop), -1)[:, 0]
+    cv = np.asarray(pop.get("CV"), dtype=np.float64).reshape(len(pop), -1)[:, 0]
+    if not (np.all(cv <= 0.0) and np.all(np.isfinite(F))):
+        return None
+    return float(F.max())
+
+
 def _pymoo_seed(seed: int) -> int:
     """A seed for pymoo's generator, independent of the stream that draws the first population."""
     return int(np.random.SeedSequence([seed, 1]).generate_state(1)[0])
@@ -240,7 +262,9 @@ class GASolver(Solver):
             if not np.array_equal(Xc, X):  # pymoo repairs to the bounds; this is a safeguard
                 pop.set("X", Xc)
             stage = f"generation {gen + 1}" if started else "initial population"
-            ev = recorder.evaluate(Xc, stage).evaluation
+            # Survival keeps pop_size of parents + offspring: the parents bound the offspring.
+            bound = survival_bound(algorithm.pop, o.pop_size) if started else None
+            ev = recorder.evaluate(Xc, stage, bound=bound).evaluation
             values: dict[str, FloatArray] = {"F": ev.fun[:, None]}
             if n_g:
                 parts = []

@@ -17,6 +17,15 @@ Conventions:
 
 Non-finite costs or constraints are not an error: the solvers' recorder replaces them by
 :data:`NONFINITE_PENALTY` (see :func:`sanitize`) and counts them.
+
+A cost bound (optional, for problems that declare ``accepts_bound = True``): a solver may call
+``evaluate(X, bound=b)`` with ``b`` of shape ``(n,)`` when it knows that any cost above ``b[i]``
+is as useless to it as any other (the GA: a point worse than its worst survivor never survives;
+``+inf``: no bound). The problem may then stop evaluating row ``i`` once it has proven its cost
+``> b[i]`` (e.g. a running lower bound of a sum of non-negative terms) and return for it any
+finite value ``> b[i]`` that is a deterministic function of the point; that row's terms and
+constraints then describe only what was evaluated. Every other row must be evaluated exactly.
+A problem may ignore the bound; a solver never has to give one.
 """
 
 from __future__ import annotations
@@ -169,7 +178,9 @@ class BatchProblem(ABC):
     Optional (the class defaults mean "none"):
 
     * ``n_constraints``: how many nonlinear constraint columns :meth:`evaluate` returns;
-    * ``A_ub`` shape ``(c_lin, dim)`` and ``b_ub`` shape ``(c_lin,)``: ``A_ub @ x <= b_ub``.
+    * ``A_ub`` shape ``(c_lin, dim)`` and ``b_ub`` shape ``(c_lin,)``: ``A_ub @ x <= b_ub``;
+    * ``accepts_bound``: ``True`` when :meth:`evaluate` also takes the keyword ``bound`` (see the
+      module docstring); solvers then may pass one.
 
     Solvers validate these with :func:`check_problem` before they start. Objects that are not
     subclasses but have the same attributes work too.
@@ -182,6 +193,7 @@ class BatchProblem(ABC):
     n_constraints: int = 0
     A_ub: FloatArray | None = None
     b_ub: FloatArray | None = None
+    accepts_bound: bool = False
 
     @abstractmethod
     def evaluate(self, X: FloatArray) -> Evaluation:
@@ -207,6 +219,7 @@ class ProblemSpec:
         n_constraints: number of nonlinear constraints.
         A_ub, b_ub: linear constraints ``A_ub x <= b_ub``, shapes ``(c_lin, dim)``, ``(c_lin,)``
             (``c_lin`` may be 0).
+        accepts_bound: whether ``evaluate`` takes a cost bound (``bound=``, module docstring).
     """
 
     dim: int
@@ -216,6 +229,7 @@ class ProblemSpec:
     n_constraints: int
     A_ub: FloatArray
     b_ub: FloatArray
+    accepts_bound: bool = False
 
     @property
     def span(self) -> FloatArray:
@@ -287,6 +301,9 @@ def check_problem(problem: Any) -> ProblemSpec:
             )
         if not (np.all(np.isfinite(A_arr)) and np.all(np.isfinite(b_arr))):
             raise ConfigError("problem.A_ub and problem.b_ub must be finite")
+    accepts_bound = getattr(problem, "accepts_bound", False)
+    if not isinstance(accepts_bound, (bool, np.bool_)):
+        raise ConfigError(f"problem.accepts_bound must be True or False, got {accepts_bound!r}")
     return ProblemSpec(
         dim=dim,
         lower=_readonly(lower),
@@ -295,6 +312,7 @@ def check_problem(problem: Any) -> ProblemSpec:
         n_constraints=int(n_c),
         A_ub=_readonly(A_arr),
         b_ub=_readonly(b_arr),
+        accepts_bound=bool(accepts_bound),
     )
 
 

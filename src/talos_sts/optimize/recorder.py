@@ -169,12 +169,18 @@ class Recorder:
             v += np.maximum(0.0, X @ self.spec.A_ub.T - self.spec.b_ub).sum(axis=1)
         return v
 
-    def evaluate(self, X: npt.ArrayLike, stage: str) -> EvaluatedBatch:
+    def evaluate(
+        self, X: npt.ArrayLike, stage: str, bound: npt.ArrayLike | None = None
+    ) -> EvaluatedBatch:
         """Evaluate a batch through the problem.
 
         Args:
             X: candidates, shape ``(n, dim)`` (or ``(dim,)`` for one point).
             stage: short label for progress reports and logs.
+            bound: the solver's cost bound, a scalar or shape ``(n,)`` (``+inf``: none): a row
+                whose cost is above it is useless to the solver, so the problem may stop it
+                early (:mod:`.problem`'s cost bound). Passed on only to a problem that
+                declares ``accepts_bound`` and only when some row's bound is finite.
 
         Returns:
             The sanitised evaluation, the summed violation and the non-finite mask of each row.
@@ -196,7 +202,12 @@ class Recorder:
                 f"it after {self.nfev} evaluations)"
             )
         replayed = self._next_replayed(Xa)
-        raw = self._problem.evaluate(Xa.copy()) if replayed is None else replayed[0]
+        if replayed is not None:
+            raw = replayed[0]
+        elif (b := self._bound(bound, n)) is not None:
+            raw = self._problem.evaluate(Xa.copy(), bound=b)
+        else:
+            raw = self._problem.evaluate(Xa.copy())
         if not isinstance(raw, Evaluation):
             raise SolverError(
                 f"problem.evaluate must return an Evaluation, got {type(raw).__name__}"
@@ -257,6 +268,16 @@ class Recorder:
             if stop is True:
                 raise StopRequested(f"stopped by the callback after {self.nfev} evaluations")
         return EvaluatedBatch(ev, viol, bad)
+
+    def _bound(self, bound: npt.ArrayLike | None, n: int) -> FloatArray | None:
+        """The bound (n,) to hand the problem, or None (none given, none finite, or a problem
+        that takes none)."""
+        if bound is None or not self.spec.accepts_bound:
+            return None
+        b = np.broadcast_to(np.asarray(bound, dtype=np.float64), (n,)).copy()
+        if np.any(np.isnan(b)):
+            raise SolverError("internal: a cost bound must not be NaN (+inf: no bound)")
+        return b if np.isfinite(b).any() else None
 
     # -- replay of a checkpoint's log ----------------------------------------------------------
 

@@ -20,10 +20,15 @@ lowered one it starts in the scene's seated pose and settles onto the seat.
 ``early_stop`` (off by default): ``evaluate`` drops a candidate from the batch once TALOS is
 down and scores it J on its held series plus a penalty growing with how early it fell
 (:mod:`talos_sts.robot.early_stop`); ``simulate`` (the verdict's rollout) always runs in full.
+
+``cost_bound_stop`` (off by default): ``evaluate(X, bound=b)`` (a solver's cost bound, the GA's
+worst survivor) drops a candidate once J on its steps so far, a lower bound of its J, exceeds
+its bound (:mod:`talos_sts.problem.cost_bound`); candidates under their bound get their exact J.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from dataclasses import dataclass, field
@@ -35,6 +40,7 @@ from numpy.typing import NDArray
 from talos_sts.config import check_fields, check_rollout_steps
 from talos_sts.errors import ConfigError
 from talos_sts.optimize.problem import BatchProblem, Evaluation
+from talos_sts.problem.cost_bound import CostBound
 from talos_sts.problem.costs import (
     CostTerms,
     CostWeights,
@@ -48,7 +54,7 @@ from talos_sts.problem.costs import (
 )
 from talos_sts.problem.rbf import RBFBasis
 from talos_sts.problem.trajectory import ForceProfile, JointTrajectory
-from talos_sts.robot.early_stop import EarlyStop, early_stop_penalty
+from talos_sts.robot.early_stop import EarlyStop, Series, early_stop_penalty
 from talos_sts.robot.kinematics import SIDES
 from talos_sts.robot.scene import TalosScene
 from talos_sts.robot.sim import RolloutResult, Simulator
@@ -93,6 +99,9 @@ class StandUpConfig:
     seat_shifts_m: tuple[float, ...] = (0.0,)
     # Simulate less (talos_sts.robot.early_stop): a candidate whose TALOS is down stops early.
     early_stop: bool = False
+    # Simulate less, exactly (talos_sts.problem.cost_bound): with a solver's cost bound (the
+    # GA's), a candidate whose J on its steps so far exceeds it stops early.
+    cost_bound_stop: bool = False
 
     def __post_init__(self) -> None:
         check_fields(self)  # finite and within talos_sts.config.RANGES["StandUpConfig"]
@@ -170,8 +179,9 @@ def shifted(
 class StandUpProblem(BatchProblem):
     """Minimise J(w) (eq. 11) for TALOS following ``trajectory`` from the seated pose.
 
-    ``evaluate(X)``: X (n, dim) weights [N] -> J (n,), weighted terms (n, 4) and, with
-    ``require_stand``, the success margin (n, 1) (>= 0 when it stood).
+    ``evaluate(X, bound=None)``: X (n, dim) weights [N] -> J (n,), weighted terms (n, 4) and,
+    with ``require_stand``, the success margin (n, 1) (>= 0 when it stood). ``bound`` (n,) or a
+    scalar, a solver's cost bound: used only with ``cost_bound_stop`` (``accepts_bound``).
     """
 
     def __init__(
@@ -232,10 +242,14 @@ class StandUpProblem(BatchProblem):
                 states.append(self.sim.initial_state(seated_start_qpos(scene, seat)))
             self._model_states = np.stack(states)
         self.early_stop = EarlyStop.of(scene) if cfg.early_stop else None
-        # Of the last evaluate: the step each rollout stopped at (early stop only); and the
-        # steps simulated by every evaluate so far (the early stop's saving, for benchmarks).
+        self.accepts_bound = cfg.cost_bound_stop  # solvers pass evaluate a bound only if True
+        # Of the last evaluate: the step each rollout stopped at (early stop only) and which
+        # rollouts the cost bound stopped (N,); the steps simulated by every evaluate so far
+        # and the candidates the cost bound stopped (the saving, for benchmarks).
         self.last_stopped_at: NDArray[np.int64] | None = None
+        self.last_bound_stopped: NDArray[np.bool_] | None = None
         self.steps_simulated = 0
+        self.bound_stopped = 0
 
     def hand_force(self, X: NDArray[np.float64]) -> NDArray[np.float64]:
         """Pull per step and hand (n, T, 2) [N] for weights X (n, dim); clipped at 0 N."""
@@ -276,11 +290,12 @@ class StandUpProblem(BatchProblem):
         """Full rollouts of pulls X (n, dim), never stopped early (the verdict's)."""
         return self.sim.rollout(self.targets, self.hand_force(X), self._initial_state)
 
-    def terms_of(self, X: NDArray[np.float64], result: RolloutResult) -> CostTerms:
+    def terms_of(self, X: NDArray[np.float64], result: RolloutResult | Series) -> CostTerms:
         """Unweighted terms of ``config.k.active`` from a rollout, keyed by name, each (n,):
         f1..f4, then f5 (``torque``) and f6 (``hand_contact``) when their weights are > 0
         (:func:`~talos_sts.problem.costs.total_cost` weighs them; ``terms_array`` makes
-        columns in any order)."""
+        columns in any order). ``result`` may be the :class:`Series` of a rollout's first steps
+        (the terms of its samples so far: a lower bound of the full rollout's)."""
         sc, s = self.scene, slice(self.stride - 1, None, self.stride)
         sd = result.sensordata[:, s]
         active = self.config.k.active
@@ -306,7 +321,28 @@ class StandUpProblem(BatchProblem):
         """Stand-up success margin (n,), >= 0 when head, tilt and feet criteria hold."""
         return measure(self.scene, result.sensordata).margin
 
-    def evaluate(self, X: NDArray[np.float64]) -> Evaluation:
+    def _stop_of(
+        self, X: NDArray[np.float64], k: int, bound: object
+    ) -> tuple[EarlyStop | None, CostBound | None]:
+        """The early stop of an evaluate of X (n, dim), ``k`` rows per candidate: the fall test
+        (``early_stop``) and/or the cost bound (``cost_bound_stop`` with a finite ``bound``)."""
+        n = X.shape[0]
+        if not self.config.cost_bound_stop or bound is None:
+            return self.early_stop, None
+        b = np.broadcast_to(np.asarray(bound, dtype=float), (n,))
+        if not np.isfinite(b).any():
+            return self.early_stop, None
+        Xk, kw = np.repeat(X, k, axis=0), self.config.k
+
+        def partial_cost(series: Series) -> NDArray[np.float64]:
+            return total_cost(self.terms_of(Xk, series), kw)[0]
+
+        check = CostBound(partial_cost, b, k, self.config.robust)
+        if self.early_stop is None:  # the cost bound alone: no fall test
+            return EarlyStop(head_z_min=-np.inf, falls=False, check=check), check
+        return dataclasses.replace(self.early_stop, check=check), check
+
+    def evaluate(self, X: NDArray[np.float64], bound: object = None) -> Evaluation:
         X = np.atleast_2d(np.asarray(X, dtype=float))
         variants = self.config.variants  # [(1.0, 0.0)] unless robust design is asked for
         worlds = 1 if self._models is None else len(self._models)
@@ -324,17 +360,24 @@ class StandUpProblem(BatchProblem):
         else:
             models = self._models * (n * len(variants))
             state0 = np.tile(self._model_states, (n * len(variants), 1))
+        stop, check = self._stop_of(X, k, bound)
         result = self.sim.rollout(
-            self.targets, np.stack(pulls), state0, early_stop=self.early_stop, models=models
+            self.targets, np.stack(pulls), state0, early_stop=stop, models=models
         )
         self.last_stopped_at = result.stopped_at
+        self.last_bound_stopped = None if check is None else check.stopped
+        if check is not None:
+            self.bound_stopped += int(check.stopped.reshape(n, k).any(axis=1).sum())
         self.steps_simulated += (
             n * k * self.n_steps if result.stopped_at is None else int(result.stopped_at.sum())
         )
         Xk = np.repeat(X, k, axis=0)
         fun, weighted = total_cost(self.terms_of(Xk, result), self.config.k)
-        if result.stopped_at is not None:  # J on the held series + the early-stop penalty
-            fun = fun + early_stop_penalty(result.stopped_at, self.n_steps)
+        if result.stopped_at is not None:  # J on the held series + the fall's penalty
+            penalty = early_stop_penalty(result.stopped_at, self.n_steps)
+            if check is not None:  # stopped by the cost bound: J on its held series, no penalty
+                penalty[check.stopped] = 0.0
+            fun = fun + penalty
         # A diverged rollout is scored NaN: the solvers' recorder turns it into a large finite
         # penalty and counts it, so a run never crashes on one.
         fun = np.where(result.diverged, np.nan, fun).reshape(n, k)

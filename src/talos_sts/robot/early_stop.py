@@ -18,12 +18,20 @@ held costs the one that failed later ranks better. Both parts are finite and det
 series, and J, are those of the rollout without early stop, bit for bit (open loop the chunks
 carry MuJoCo's warm start over; with the balance controller the chunks are the controller's).
 
+A second, optional reason to drop a rollout: a ``check`` (a predicate handed in by the caller,
+e.g. the stand-up problem's cost bound, :mod:`talos_sts.problem.cost_bound`) that sees, at the
+end of every chunk, the batch's :class:`Series` so far and names the rollouts to drop. The fall
+test can be switched off (``falls=False``) to use the check alone. This module knows nothing of
+what the check computes; the chunk loop (:meth:`.sim.Simulator.rollout`) only asks :meth:`
+EarlyStop.drop`.
+
 The verdict of a best pull is always judged on a full rollout: ``StandUpProblem.simulate`` and
 the robustness replays never stop early; only ``StandUpProblem.evaluate`` (the solvers) does.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -41,24 +49,81 @@ EARLY_STOP_PENALTY = 1.0e4
 
 
 @dataclass(frozen=True)
+class Series:
+    """A batch's series over its first ``steps`` steps, as the chunk loop has them so far (views,
+    not copies: read them, keep nothing). Rows of rollouts already dropped hold their last values.
+
+    ``sensordata`` (N, steps, nsensordata); ``qpos`` (N, steps, nq); ``qvel`` (N, steps, nv);
+    ``ctrl`` (N, steps, nu) as applied: the attributes of a :class:`.sim.RolloutResult`'s that a
+    cost reads, over the steps simulated so far.
+    """
+
+    sensordata: NDArray[np.float64]
+    qpos: NDArray[np.float64]
+    qvel: NDArray[np.float64]
+    ctrl: NDArray[np.float64]
+
+    @property
+    def steps(self) -> int:
+        return int(self.sensordata.shape[1])
+
+
+#: ``check(series, live) -> (N,) bool``: which rollouts to drop after the chunk that ended at
+#: step ``series.steps``; ``live`` (N,) marks those not dropped yet (only they can be dropped).
+ChunkCheck = Callable[[Series, NDArray[np.bool_]], NDArray[np.bool_]]
+
+
+@dataclass(frozen=True)
 class EarlyStop:
-    """When a rollout is down and dropped from the batch (see the module docstring).
+    """When a rollout is dropped from the batch (see the module docstring).
 
     ``head_z_min`` [m]: down when the head is below it (the problem sets it to the seated head
     height less ``head_drop_m``); ``max_tilt_deg``: down when the base tilts more;
     ``chunk_steps``: the check period of an open-loop rollout (with the balance controller, its
-    own ``chunk_steps``); ``after_step``: no check before this step.
+    own ``chunk_steps``); ``after_step``: no fall test before this step; ``falls``: whether the
+    fall test is made at all; ``check``: the caller's own test, made after every chunk
+    (:data:`ChunkCheck`; ``None``: none).
     """
 
     head_z_min: float
     max_tilt_deg: float = 60.0
     chunk_steps: int = 50
     after_step: int = 0
+    falls: bool = True
+    check: ChunkCheck | None = None
 
     @classmethod
     def of(cls, scene: TalosScene, head_drop_m: float = 0.3) -> EarlyStop:
         """The default thresholds for ``scene``: head ``head_drop_m`` below its seated height."""
         return cls(head_z_min=float(scene.head_pos_at(scene.seated_qpos)[2]) - head_drop_m)
+
+    def drop(
+        self,
+        scene: TalosScene,
+        live: NDArray[np.bool_],
+        sens: NDArray[np.float64],
+        state: NDArray[np.float64],
+        ctrl: NDArray[np.float64],
+        steps: int,
+    ) -> NDArray[np.bool_]:
+        """Of the ``live`` rollouts (N,), those to drop after the chunk ending at step ``steps``
+        (N,): the fallen ones (:meth:`down`, from step ``after_step`` on) and those ``check``
+        names. ``sens`` (N, T, nsensordata), ``state`` (N, T, nstate) full physics and ``ctrl``
+        (N, T, >= nu) the chunk loop's arrays, filled up to ``steps``."""
+        out = np.zeros_like(live)
+        if self.falls and steps > self.after_step:
+            out |= self.down(scene, sens[:, steps - 1])
+        if self.check is not None:
+            m = scene.model  # full-physics layout: time, qpos, qvel, ...
+            s = slice(0, steps)
+            series = Series(
+                sens[:, s],
+                state[:, s, 1 : 1 + m.nq],
+                state[:, s, 1 + m.nq : 1 + m.nq + m.nv],
+                ctrl[:, s, : scene.nu],
+            )
+            out |= np.asarray(self.check(series, live.copy()), dtype=bool)
+        return np.asarray(live & out)
 
     def down(self, scene: TalosScene, sensors: NDArray[np.float64]) -> NDArray[np.bool_]:
         """For sensor rows (N, nsensordata): is TALOS down (or the state non-finite)? (N,)"""

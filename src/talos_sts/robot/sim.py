@@ -18,11 +18,11 @@ caller of :meth:`Simulator.rollout` (the stand-up problem, the robustness replay
 the controller with the scene.
 
 With an early stop (``rollout(..., early_stop=...)``, :mod:`talos_sts.robot.early_stop`) the same
-chunk loop runs (open loop too, in chunks of ``early_stop.chunk_steps``) and drops the rollouts
-in which TALOS is down from the remaining chunks; their series hold their last values. Open
-loop, every rollout of a chunk is then its own ``mujoco.rollout`` call (a Python thread per
-core, the GIL released in C) that starts from MuJoCo's warm start at the end of its previous
-chunk, so a rollout that is never dropped is, bit for bit, the one-call rollout.
+chunk loop runs (open loop in chunks of ``early_stop.chunk_steps``) and drops the rollouts in
+which TALOS is down, or that the caller's ``check`` names; their series hold their last values.
+Open loop, every rollout of a chunk is then its own ``mujoco.rollout`` call (a thread per core,
+the GIL released in C) that starts from MuJoCo's warm start at the end of its previous chunk,
+so a rollout that is never dropped is, bit for bit, the one-call rollout.
 
 Model scenarios (robust design, ``rollout(..., models=...)``): each rollout may run on its
 own copy of the model (:func:`.worlds.perturbed_model`, same sizes: one ``mujoco.rollout``
@@ -342,8 +342,8 @@ class Simulator:
                 state[held, k0:k1, 0] = clock
                 sens[held, k0:k1] = sens[held, k0 - 1, None]
                 applied[held, k0:k1] = applied[held, k0 - 1, None]
-            if early_stop is not None and k1 < t and k1 > early_stop.after_step:
-                down = live & early_stop.down(self.scene, sens[:, k1 - 1])
+            if early_stop is not None and k1 < t:  # the fall test and/or the caller's check
+                down = early_stop.drop(self.scene, live, sens, state, applied, k1)
                 stopped_at[down] = k1
                 live &= ~down
         result = self._result(state, sens, applied[:, :, : self.scene.nu])
