@@ -11,8 +11,10 @@ Measures, on ``build_scene(SceneConfig())`` and the default demonstration:
   evaluated per step in Python, ``data.ctrl`` set every step;
 * end-to-end: SLSQP at m = 6 to convergence and the GA with 3,000 evaluations, beside the
   paper's 41 s (fmincon) and 4,922 s (GA) on an i7;
-* early stop (``problem.early_stop``): the same GA run with fallen candidates stopped early,
-  its steps simulated, best J and wall time beside the full rollouts' (``ga_3000_*``);
+* early stop: the same GA run with fallen candidates (``problem.early_stop``) and candidates
+  over the GA's survival bound (``problem.cost_bound_stop``) stopped early, and with the exact
+  cost bound alone: steps simulated, best J and wall time beside the full rollouts'
+  (``ga_3000_*``);
 * scaling: evaluation time vs simulated duration and vs the RBF count m.
 
 Writes ``bench.json`` into ``--out`` (default ``$BENCH_OUT`` or ``results/bench``) and prints a
@@ -389,21 +391,41 @@ def ga_options(plan: Plan) -> dict[str, Any]:
     return opts
 
 
+#: The modes of the early-stop section: (key, config changes). "early_stop" is the mode the
+#: headline ``ga_3000_steps_*``/``ga_3000_best_J_*`` keys report: fallen candidates stopped
+#: (``problem.early_stop``, approximate: a fallen candidate's J is its held series' plus a
+#: penalty) and candidates over the GA's survival bound stopped (``problem.cost_bound_stop``,
+#: exact: it changes nothing the GA does). "cost_bound": the exact stop alone.
+EARLY_STOP_MODES: tuple[tuple[str, dict[str, bool]], ...] = (
+    ("early_stop", {"early_stop": True, "cost_bound_stop": True}),
+    ("cost_bound", {"cost_bound_stop": True}),
+)
+
+
 def bench_early_stop(
     problem: StandUpProblem, plan: Plan, seed: int, full: dict[str, Any] | None = None
 ) -> dict[str, Any]:
-    """The GA of the end-to-end section with ``early_stop`` on, beside the GA with full
-    rollouts (``full``: that section's run, else run here): steps simulated, best J, wall time.
-    Both runs use the same simulator and seed."""
+    """The GA of the end-to-end section in each of :data:`EARLY_STOP_MODES`, beside the GA with
+    full rollouts (``full``: that section's run, else run here): steps simulated, best J and x,
+    wall time, candidates the cost bound stopped. All runs use the same simulator and seed.
+
+    ``steps_ratio``, ``best_J_ratio``, ``wall_ratio``, ``same_best``: of the mode "early_stop"
+    against the full GA; the same keys suffixed ``_cost_bound`` for the exact stop alone."""
     if full is None:
         full = _solve(problem, "ga", plan.ga_evals, ga_options(plan), PAPER_GA_S, seed)
-    cfg = dataclasses.replace(problem.config, early_stop=True)
-    early = StandUpProblem(problem.scene, problem.trajectory, cfg, sim=problem.sim)
-    stopped = _solve(early, "ga", plan.ga_evals, ga_options(plan), PAPER_GA_S, seed)
-    out: dict[str, Any] = {"full": full, "early_stop": stopped}
-    out["steps_ratio"] = stopped["steps_simulated"] / max(1, full["steps_simulated"])
-    out["best_J_ratio"] = stopped["fun"] / full["fun"] if full["fun"] else None
-    out["wall_ratio"] = stopped["wall_s"] / full["wall_s"]
+    out: dict[str, Any] = {"full": full}
+    for key, changes in EARLY_STOP_MODES:
+        cfg = dataclasses.replace(problem.config, **changes)
+        p = StandUpProblem(problem.scene, problem.trajectory, cfg, sim=problem.sim)
+        run = _solve(p, "ga", plan.ga_evals, ga_options(plan), PAPER_GA_S, seed)
+        run["config"] = changes
+        run["bound_stopped"] = p.bound_stopped
+        out[key] = run
+        tail = "" if key == "early_stop" else f"_{key}"
+        out[f"steps_ratio{tail}"] = run["steps_simulated"] / max(1, full["steps_simulated"])
+        out[f"best_J_ratio{tail}"] = run["fun"] / full["fun"] if full["fun"] else None
+        out[f"wall_ratio{tail}"] = run["wall_s"] / full["wall_s"]
+        out[f"same_best{tail}"] = run["x"] == full["x"] and run["fun"] == full["fun"]
     return out
 
 
@@ -567,15 +589,18 @@ def print_table(report: dict[str, Any]) -> None:
         )
     es = report.get("early_stop")
     if es:
-        e = es["early_stop"]
-        rows.append(
-            (
-                "ga with early stop",
-                f"{_fmt(e['wall_s'])} s, J={e['fun']:.4g}",
-                f"steps {_fmt(e['steps_simulated'])} of {_fmt(es['full']['steps_simulated'])} "
-                f"full ({es['steps_ratio']:.2f}); best J ratio {_fmt(es['best_J_ratio'])}",
+        for key, label in (("early_stop", "fall + cost bound"), ("cost_bound", "cost bound")):
+            e, tail = es[key], "" if key == "early_stop" else f"_{key}"
+            rows.append(
+                (
+                    f"ga with early stop ({label})",
+                    f"{_fmt(e['wall_s'])} s, J={e['fun']:.4g}",
+                    f"steps {_fmt(e['steps_simulated'])} of "
+                    f"{_fmt(es['full']['steps_simulated'])} full ({es['steps_ratio' + tail]:.2f}); "
+                    f"best J ratio {_fmt(es['best_J_ratio' + tail])}, same best "
+                    f"{es['same_best' + tail]}",
+                )
             )
-        )
     sc = report.get("scaling", {})
     for e in sc.get("vs_duration", []):
         rows.append(
@@ -678,7 +703,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             flat["ga_3000_wall_s"] = e2e["ga"]["wall_s"]
             flat["ga_3000_fun"] = e2e["ga"]["fun"]
             flat["ga_3000_nfev"] = e2e["ga"]["nfev"]
-            say("early stop: the GA with fallen candidates stopped early")
+            say("early stop: the GA with fallen and hopeless candidates stopped early")
             es = bench_early_stop(problem, plan, args.seed, full=e2e["ga"])
             report["early_stop"] = es
             flat["ga_3000_steps_full"] = es["full"]["steps_simulated"]
@@ -689,6 +714,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             flat["ga_3000_best_J_ratio"] = es["best_J_ratio"]
             flat["ga_3000_wall_s_full"] = es["full"]["wall_s"]
             flat["ga_3000_wall_s_early_stop"] = es["early_stop"]["wall_s"]
+            flat["ga_3000_same_best_early_stop"] = es["same_best"]
+            # the exact cost-bound stop alone (no fall test)
+            flat["ga_3000_steps_simulated_cost_bound"] = es["cost_bound"]["steps_simulated"]
+            flat["ga_3000_steps_ratio_cost_bound"] = es["steps_ratio_cost_bound"]
+            flat["ga_3000_best_J_cost_bound"] = es["cost_bound"]["fun"]
+            flat["ga_3000_best_J_ratio_cost_bound"] = es["best_J_ratio_cost_bound"]
+            flat["ga_3000_wall_s_cost_bound"] = es["cost_bound"]["wall_s"]
+            flat["ga_3000_same_best_cost_bound"] = es["same_best_cost_bound"]
         else:
             skipped = ("slsqp_m6_wall_s", "slsqp_m6_fun", "ga_3000_wall_s", "ga_3000_fun")
             for k in (*skipped, "ga_3000_steps_ratio", "ga_3000_best_J_ratio"):

@@ -22,7 +22,8 @@ from talos_sts.optimize import (
     get_solver,
     minimize,
 )
-from talos_sts.optimize.problem import rosenbrock, sphere
+from talos_sts.optimize.problem import check_problem, rosenbrock, sphere
+from talos_sts.optimize.recorder import Recorder
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -314,3 +315,40 @@ def test_logging_reports_the_end_of_a_run(caplog: pytest.LogCaptureFixture) -> N
     with caplog.at_level(logging.INFO, logger="talos_sts.optimize"):
         minimize(p, "slsqp")
     assert any("slsqp finished" in rec.getMessage() for rec in caplog.records)
+
+
+def test_a_cost_bound_reaches_only_a_problem_that_accepts_one() -> None:
+    seen: list[Any] = []
+
+    class Takes(FunctionProblem):
+        accepts_bound = True
+
+        def evaluate(self, X: FloatArray, bound: Any = None) -> Evaluation:
+            seen.append(bound)
+            return super().evaluate(X)
+
+    p = Takes(sphere, lower=[-1, -1], upper=[1, 1])
+    rec = Recorder(p, check_problem(p), solver="test")
+    assert (
+        check_problem(p).accepts_bound
+        and not check_problem(FunctionProblem(sphere, -1, 1)).accepts_bound
+    )
+    rec.evaluate(np.zeros((3, 2)), "a", bound=2.0)  # a scalar: one per row
+    rec.evaluate(np.zeros((2, 2)), "b", bound=[np.inf, np.inf])  # none finite: no bound
+    rec.evaluate(np.zeros((1, 2)), "c")
+    assert len(seen) == 3
+    np.testing.assert_array_equal(seen[0], [2.0, 2.0, 2.0])
+    assert seen[1] is None and seen[2] is None
+    with pytest.raises(SolverError, match="NaN"):
+        rec.evaluate(np.zeros((1, 2)), "d", bound=np.nan)
+    plain = Recorder(
+        FunctionProblem(sphere, -1, 1), check_problem(FunctionProblem(sphere, -1, 1)), solver="t"
+    )
+    plain.evaluate(np.zeros((1, 1)), "e", bound=1.0)  # FunctionProblem takes no bound keyword
+
+
+def test_accepts_bound_must_be_a_bool() -> None:
+    p = FunctionProblem(sphere, lower=[-1], upper=[1])
+    p.accepts_bound = "yes"  # type: ignore[assignment]
+    with pytest.raises(ConfigError, match="accepts_bound"):
+        check_problem(p)
