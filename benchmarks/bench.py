@@ -396,7 +396,7 @@ def ga_options(plan: Plan) -> dict[str, Any]:
 #: (``problem.early_stop``, approximate: a fallen candidate's J is its held series' plus a
 #: penalty) and candidates over the GA's survival bound stopped (``problem.cost_bound_stop``,
 #: exact: it changes nothing the GA does). "cost_bound": the exact stop alone.
-EARLY_STOP_MODES: tuple[tuple[str, dict[str, bool]], ...] = (
+EARLY_STOP_MODES: tuple[tuple[str, dict[str, Any]], ...] = (
     ("early_stop", {"early_stop": True, "cost_bound_stop": True}),
     ("cost_bound", {"cost_bound_stop": True}),
 )

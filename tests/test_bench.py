@@ -28,6 +28,9 @@ REQUIRED = (
     "ga_3000_best_J_early_stop",
     "ga_3000_wall_s_full",
     "ga_3000_wall_s_early_stop",
+    "ga_3000_steps_simulated_cost_bound",
+    "ga_3000_best_J_cost_bound",
+    "ga_3000_wall_s_cost_bound",
     "cpu_count",
 )
 
@@ -48,5 +51,8 @@ def test_bench_quick_writes_bench_json_with_every_required_key(tmp_path: Path) -
     assert not missing, missing
     assert all(report[k] > 0 for k in REQUIRED)
     assert report["ga_3000_steps_simulated"] <= report["ga_3000_steps_full"]
+    # the exact cost bound: the full GA's best, whatever it saved
+    assert report["ga_3000_same_best_cost_bound"] is True
+    assert report["ga_3000_best_J_ratio_cost_bound"] == 1.0
     assert set(report["targets"]) >= {"ratio_to_ceiling", "speedup_vs_naive"}
     assert "ratio_to_ceiling" in proc.stdout  # the printed table
