@@ -402,6 +402,25 @@ EARLY_STOP_MODES: tuple[tuple[str, dict[str, Any]], ...] = (
 )
 
 
+class _UnderBound(StandUpProblem):
+    """The stand-up problem counting, of the candidates evaluated with a finite cost bound, those
+    whose J came out at most their bound (``under``, of ``bounded``). With the exact cost bound
+    the GA's run is the full GA's, so the others are exactly its offspring that cannot survive:
+    any stop that leaves the GA's selection unchanged must simulate the rest in full, which
+    puts a floor under its steps ratio (``exact_floor_steps_ratio``)."""
+
+    under = 0
+    bounded = 0
+
+    def evaluate(self, X: FloatArray, bound: Any = None) -> Any:
+        ev = super().evaluate(X, bound)
+        if bound is not None:
+            b = np.broadcast_to(np.asarray(bound, dtype=float), ev.fun.shape)
+            self.under += int(np.sum(ev.fun <= b))
+            self.bounded += ev.n
+        return ev
+
+
 def bench_early_stop(
     problem: StandUpProblem, plan: Plan, seed: int, full: dict[str, Any] | None = None
 ) -> dict[str, Any]:
@@ -410,16 +429,21 @@ def bench_early_stop(
     wall time, candidates the cost bound stopped. All runs use the same simulator and seed.
 
     ``steps_ratio``, ``best_J_ratio``, ``wall_ratio``, ``same_best``: of the mode "early_stop"
-    against the full GA; the same keys suffixed ``_cost_bound`` for the exact stop alone."""
+    against the full GA; the same keys suffixed ``_cost_bound`` for the exact stop alone;
+    ``exact_floor_steps_ratio``: the least steps ratio of any stop that leaves the GA's
+    selection unchanged (:class:`_UnderBound`)."""
     if full is None:
         full = _solve(problem, "ga", plan.ga_evals, ga_options(plan), PAPER_GA_S, seed)
     out: dict[str, Any] = {"full": full}
     for key, changes in EARLY_STOP_MODES:
         cfg = dataclasses.replace(problem.config, **changes)
-        p = StandUpProblem(problem.scene, problem.trajectory, cfg, sim=problem.sim)
+        p = _UnderBound(problem.scene, problem.trajectory, cfg, sim=problem.sim)
         run = _solve(p, "ga", plan.ga_evals, ga_options(plan), PAPER_GA_S, seed)
         run["config"] = changes
         run["bound_stopped"] = p.bound_stopped
+        if key == "cost_bound":  # every candidate not provably useless, simulated in full
+            n = max(1, run["nfev"])
+            out["exact_floor_steps_ratio"] = (n - p.bounded + p.under) / n
         out[key] = run
         tail = "" if key == "early_stop" else f"_{key}"
         out[f"steps_ratio{tail}"] = run["steps_simulated"] / max(1, full["steps_simulated"])
@@ -601,6 +625,13 @@ def print_table(report: dict[str, Any]) -> None:
                     f"{es['same_best' + tail]}",
                 )
             )
+        rows.append(
+            (
+                "steps ratio floor of an exact stop",
+                _fmt(es["exact_floor_steps_ratio"]),
+                "offspring that can survive, and the initial population, simulated in full",
+            )
+        )
     sc = report.get("scaling", {})
     for e in sc.get("vs_duration", []):
         rows.append(
@@ -722,6 +753,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             flat["ga_3000_best_J_ratio_cost_bound"] = es["best_J_ratio_cost_bound"]
             flat["ga_3000_wall_s_cost_bound"] = es["cost_bound"]["wall_s"]
             flat["ga_3000_same_best_cost_bound"] = es["same_best_cost_bound"]
+            flat["ga_3000_steps_ratio_exact_floor"] = es["exact_floor_steps_ratio"]
         else:
             skipped = ("slsqp_m6_wall_s", "slsqp_m6_fun", "ga_3000_wall_s", "ga_3000_fun")
             for k in (*skipped, "ga_3000_steps_ratio", "ga_3000_best_J_ratio"):

@@ -53,7 +53,7 @@ class CostBound:
         aggregate: ``"mean"`` or ``"max"``: how a candidate's replays make its J.
 
     After the rollout ``stopped`` (N,) marks the rows this check dropped and ``stopped_at``
-    (N,) the step after which each was dropped (the rollout's length where none).
+    (N,) the step after which each was dropped (-1 where none).
     """
 
     def __init__(

@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from talos_sts.config import check_fields, check_rollout_steps
 from talos_sts.errors import ConfigError
@@ -322,7 +322,7 @@ class StandUpProblem(BatchProblem):
         return measure(self.scene, result.sensordata).margin
 
     def _stop_of(
-        self, X: NDArray[np.float64], k: int, bound: object
+        self, X: NDArray[np.float64], k: int, bound: ArrayLike | None
     ) -> tuple[EarlyStop | None, CostBound | None]:
         """The early stop of an evaluate of X (n, dim), ``k`` rows per candidate: the fall test
         (``early_stop``) and/or the cost bound (``cost_bound_stop`` with a finite ``bound``)."""
@@ -342,7 +342,7 @@ class StandUpProblem(BatchProblem):
             return EarlyStop(head_z_min=-np.inf, falls=False, check=check), check
         return dataclasses.replace(self.early_stop, check=check), check
 
-    def evaluate(self, X: NDArray[np.float64], bound: object = None) -> Evaluation:
+    def evaluate(self, X: NDArray[np.float64], bound: ArrayLike | None = None) -> Evaluation:
         X = np.atleast_2d(np.asarray(X, dtype=float))
         variants = self.config.variants  # [(1.0, 0.0)] unless robust design is asked for
         worlds = 1 if self._models is None else len(self._models)
