@@ -335,3 +335,32 @@ def test_cli_resume_refuses_a_legacy_pickle_before_any_work(
     assert "never read" in err and "new --out" in err and "drop --resume" in err
     assert not marker.exists()
     assert sorted(p.name for p in out.iterdir()) == ["checkpoint.pkl"]  # nothing was written
+
+
+class _CutShort(FunctionProblem):
+    """Rosenbrock taking the GA's cost bound: a row above it gets a made-up cost just above the
+    bound (as a problem that stops it early may answer); Ctrl-C once ``after`` points are done."""
+
+    accepts_bound = True
+
+    def __init__(self, after: int | None = None) -> None:
+        super().__init__(rosenbrock, lower=[-2.0] * 3, upper=[2.0] * 3, x0=[-1.0] * 3)
+        self.after, self.done = after, 0
+
+    def evaluate(self, X: FloatArray, bound: FloatArray | None = None) -> Evaluation:
+        if self.after is not None and self.done >= self.after:
+            raise KeyboardInterrupt
+        self.done += X.shape[0]
+        fun = rosenbrock(X)
+        if bound is not None:
+            fun = np.where(fun > bound, np.nextafter(bound, np.inf), fun)
+        return Evaluation(fun)
+
+
+def test_a_run_cut_short_by_the_cost_bound_resumes_to_the_same_run(tmp_path: Path) -> None:
+    path, opts = tmp_path / "ckpt.npz", OPTIONS["ga"]
+    plain = minimize(_problem(), "ga", seed=7, options=opts)
+    cut = minimize(_CutShort(after=70), "ga", seed=7, options=opts, checkpoint=path)
+    assert cut.message.startswith("interrupted")
+    resumed = minimize(_CutShort(), "ga", seed=7, options=opts, checkpoint=path, resume=True)
+    _assert_same_run(resumed, plain)  # and both are the run without the bound
