@@ -8,8 +8,9 @@ clipped sample. Then, by ``RetargetConfig.method``:
 * ``"ik"`` (default): the mapped angles are the posture goal of a whole-body IK
   (:mod:`.ik`) that keeps the feet fixed, the pelvis on the seat until seat-off and the
   centre of mass over the feet from seat-off on (``com_margin_m`` inside the soles); the arms
-  are aimed at the helper inside the IK. Measured: 3-4 s per recording, CoM margin >= 30 mm
-  from seat-off on the bundled demo and the real OpenCap recording.
+  are aimed at the helper inside the IK. Measured: 1-2 s per recording, CoM margin from
+  seat-off >= 30 mm on the bundled demo, >= 10 mm on the real OpenCap recording (which comes to
+  rest 1 cm inside the heels at seat-off, :data:`.ik.SEAT_OFF_REST_M`).
 * ``"angles"``: the mapped angles as they are, arms then aimed at the helper
   (:func:`~talos_sts.problem.trajectory.held_by_helper`); the human's style exactly, TALOS's
   balance not checked (CoM margin from seat-off 16 mm on the demo, 25 mm on the real recording).
