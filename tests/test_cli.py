@@ -12,6 +12,9 @@ import numpy as np
 import pytest
 
 from talos_sts.cli import build_parser, main
+from talos_sts.errors import ConfigError
+from talos_sts.pipeline.demo_plan import DemoBudget, demo_problem
+from talos_sts.problem.standup import StandUpConfig
 from tests.test_golden import check_golden, key_paths, output_keys
 
 
@@ -397,4 +400,18 @@ def test_the_demo_uses_robust_design_unless_the_pull_scales_are_given(
 
     monkeypatch.setattr(talos_sts.pipeline.demo, "run_demo", fake_run_demo)
     assert main(["demo", "--quick", "--no-render", "--out", str(tmp_path / "d"), *extra]) == 0
-    assert seen["problem_config"].pull_scales == scales  # type: ignore[attr-defined]
+    problem = demo_problem(seen["problem_config"], DemoBudget.quick())  # type: ignore[arg-type]
+    assert problem.pull_scales == scales
+
+
+def test_the_demo_takes_a_config_as_given_and_refuses_a_bad_field_before_any_work(
+    tmp_path: Path,
+) -> None:
+    from talos_sts.pipeline.demo import run_demo
+
+    given = StandUpConfig(pull_scales=(1.2,))
+    assert demo_problem(given, DemoBudget.full()) is given
+    assert demo_problem(None, DemoBudget.full()).pull_scales == DemoBudget.full().pull_scales
+    with pytest.raises(ConfigError, match=r"StandUpConfig\.settle_s"):
+        run_demo(tmp_path / "d", budget=DemoBudget.tiny(), problem_config={"settle_s": -1.0})
+    assert not (tmp_path / "d").exists()

@@ -8,7 +8,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-from talos_sts.config import from_dict
 from talos_sts.errors import ConfigError, SolverError
 from talos_sts.pipeline.settings import (
     CHECKPOINT_FILE,
@@ -127,8 +126,6 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 def cmd_demo(args: argparse.Namespace) -> int:
     from talos_sts import io
     from talos_sts.pipeline.demo import run_demo
-    from talos_sts.pipeline.demo_plan import DemoBudget
-    from talos_sts.problem.standup import StandUpConfig
 
     io.check_output_dir(args.out)
     if args.real_motion is not None and not args.real_motion.is_file():
@@ -136,10 +133,6 @@ def cmd_demo(args: argparse.Namespace) -> int:
     scene_cfg, problem_data, _ = command_configs(args)
     if "m" in problem_data:
         raise ConfigError("demo runs m = 6 and m = 20 itself; drop problem.m (use optimize)")
-    if "pull_scales" not in problem_data:  # the demo's robust design, unless one is given
-        budget = DemoBudget.quick() if args.quick else DemoBudget.full()
-        problem_data = {**problem_data, "pull_scales": list(budget.pull_scales)}
-    problem_cfg = from_dict(StandUpConfig, problem_data)
 
     def progress(msg: str) -> None:
         print(msg, file=sys.stderr, flush=True)
@@ -151,7 +144,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         seed=args.seed,
         render=False if args.no_render else None,
         scene_config=scene_cfg,
-        problem_config=problem_cfg,
+        problem_config=problem_data,  # the budget's robust design unless pull_scales is given
         real_motion=None if args.no_real else (args.real_motion or "auto"),
         sweep=not args.no_sweep,
     )

@@ -81,6 +81,7 @@ from talos_sts.pipeline.demo_plan import (
     SWEEP_FILES,
     DemoBudget,
     ProgressFn,
+    demo_problem,
     human_angles_at,
     load_demo_trajectory,
     talos_sagittal_angles,
@@ -156,7 +157,7 @@ def run_demo(
     seed: int = 0,
     render: bool | None = None,
     scene_config: SceneConfig | None = None,
-    problem_config: StandUpConfig | None = None,
+    problem_config: StandUpConfig | Mapping[str, Any] | None = None,
     real_motion: Path | str | None = "auto",
     sweep: bool = True,
 ) -> dict[str, Any]:
@@ -175,8 +176,10 @@ def run_demo(
         render: ``False`` skips the renders and videos (the report says so); ``None`` renders
             when :func:`talos_sts.report.render.rendering_available` says it can.
         scene_config: the scene (default ``SceneConfig()``).
-        problem_config: the problem of every run, its ``m`` replaced by each run's (default
-            ``StandUpConfig()``).
+        problem_config: the problem of every run, its ``m`` replaced by each run's: a config,
+            or a mapping of its fields (the CLI's ``--config``/``--set``) to which the budget's
+            robust design (``budget.pull_scales``) is added unless it sets ``pull_scales``;
+            default: the budget's robust design, the rest ``StandUpConfig``'s defaults.
         real_motion: the real recording optimised beside the bundled demonstration (a file);
             ``"auto"``: the OpenCap recording in ``shared/data/real/`` where one is found
             (:func:`.demo_extras.find_real_motion`); ``None``: none (the report says so).
@@ -196,14 +199,13 @@ def run_demo(
         if progress is not None:
             progress(msg)
 
+    problem = demo_problem(problem_config, b)  # a bad field: an error before any work
     outputs.check_output_dir(out_dir)
     real = resolve_real_motion(real_motion)  # a missing file: an error before any work
     if out_dir.name and out_dir.parent.is_dir():
         _tidy_siblings(out_dir)  # what the whole-folder swap of older versions left
     pending: list[BaseException] = []
     with outputs.ResultSet(out_dir, own=OWN_FILES) as rs:
-        # By default the headline runs use the budget's robust design (DemoBudget.pull_scales).
-        problem = problem_config or StandUpConfig(pull_scales=b.pull_scales)
         configs = (scene_config or SceneConfig(), problem)
         summary = _build(
             rs.staging, b, quick, seed, render, configs, say, t_start, pending, real, sweep

@@ -11,11 +11,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from talos_sts.config import from_dict
 from talos_sts.errors import ConfigError
 from talos_sts.optimize import SOLVERS
 from talos_sts.pipeline.runs import (
     RUN_FILES,
 )
+from talos_sts.problem.standup import StandUpConfig
 from talos_sts.problem.trajectory import JointTrajectory, builtin_standup
 from talos_sts.robot.sagittal import SAGITTAL_ANGLES, sagittal_from_talos_targets
 from talos_sts.robot.scene import TalosScene
@@ -339,3 +341,16 @@ def human_angles_at(
         n: np.degrees(np.interp(t, human.time, np.asarray(getattr(human, n), dtype=float)))
         for n in SAGITTAL_ANGLES
     }
+
+
+def demo_problem(
+    config: StandUpConfig | Mapping[str, Any] | None, budget: DemoBudget
+) -> StandUpConfig:
+    """The headline runs' problem: ``config`` as given, or its fields (a mapping, e.g. the CLI's
+    ``--set``) with the budget's robust design (``budget.pull_scales``) unless they set
+    ``pull_scales``; ``None``: the budget's robust design and every other default."""
+    if isinstance(config, StandUpConfig):
+        return config
+    data = dict(config or {})
+    data.setdefault("pull_scales", list(budget.pull_scales))
+    return from_dict(StandUpConfig, data)
