@@ -180,6 +180,25 @@ def test_a_style_that_leans_past_the_heels_is_brought_to_rest_over_them_at_seat_
     assert np.allclose(goal[later], np.clip(style[later], lo, hi))
 
 
+def test_the_bundled_demonstration_keeps_its_own_path_onto_the_heel_point(demo_ik):
+    margin = demo_ik.feasibility["com_margin"]
+    t, com_x = np.asarray(margin["time_s"]), np.asarray(margin["com_x_m"])
+    k = int(np.searchsorted(t, margin["seat_off_s"]))
+    heel = margin["support_polygon_x_m"][0]
+    # com_margin_m inside the heel edge (the style's branch), not SEAT_OFF_REST_M (at rest)
+    assert com_x[k] - heel == pytest.approx(RetargetConfig().com_margin_m, abs=0.002)
+
+
+def test_a_style_only_just_ahead_of_the_heel_point_is_brought_to_rest_too():
+    t = np.arange(0.0, 2.5, 0.01)
+    style = _style_running_past_the_heels(t) - 0.097  # 1 mm ahead of rest_x at seat-off
+    lo, rest = -0.0865, -0.1065
+    goal = com_goal(t, style, 1.2, lo, 0.0745, rest_x=rest)
+    k = int(np.searchsorted(t, 1.2))
+    assert rest < style[k] < lo and goal[k] == pytest.approx(rest)
+    assert abs(np.gradient(goal, t)[k]) < 0.01 and np.all(np.diff(goal[: k + 1]) >= -1e-12)
+
+
 def test_a_style_that_reaches_seat_off_behind_the_heels_keeps_its_own_path():
     t = np.arange(0.0, 2.5, 0.01)
     style = _style_running_past_the_heels(t) - 0.2  # 0.16 m behind the heel point at seat-off

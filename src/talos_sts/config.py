@@ -320,8 +320,8 @@ def _number_list(where: str, value: Any) -> tuple[Any, ...]:
         if parsed and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in parsed):
             return tuple(parsed)
     raise ConfigError(
-        f"{where} takes a list of numbers, e.g. {where.rsplit('.', 1)[-1]}=[0.9, 1.1] or "
-        f"0.9,1.1; got {value!r}"
+        f"{where} takes a list of numbers, e.g. {where.rsplit('.', 1)[-1]}=[a, b] or a,b "
+        f"(on the command line); got {value!r}"
     )
 
 

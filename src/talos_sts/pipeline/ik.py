@@ -290,14 +290,21 @@ def com_goal(
     approach_s: float = 1.0,
     release_s: float = 0.6,
 ) -> NDArray[np.float64]:
-    """The CoM goal [m] (T,) from the style (module doc): inside ``[lo_x, hi_x]`` from
-    seat-off, eased onto it before, and only ever forward while seated; where the style would
-    cross seat-off ahead of ``lo_x``, at rest at seat-off at ``rest_x`` (default ``lo_x``)."""
+    """The CoM goal [m] (T,) from the style (module doc), only ever forward while seated.
+
+    Where the style reaches seat-off at or behind ``rest_x`` (default ``lo_x``): the style
+    eased onto ``[lo_x, hi_x]`` by seat-off and kept inside it after. Where it would cross
+    seat-off ahead of ``rest_x``: at rest at ``rest_x`` at seat-off (or at the seated CoM,
+    if that is further forward), then blended into the style within ``[lo_x, hi_x]`` over
+    ``release_s`` [s]; until the blend ends the goal may be behind ``lo_x``, down to
+    ``rest_x``. The choice is by position at seat-off, against ``rest_x``, so a style only
+    just ahead of the heel point is brought to rest too."""
     k_so = int(np.searchsorted(time, seat_off_s))
     k_so = min(max(k_so, 0), time.size - 1)
     after = time >= seat_off_s
-    if com_style[k_so] > lo_x and time[k_so] > time[0]:
-        rest = lo_x if rest_x is None else rest_x
+    rest = lo_x if rest_x is None else rest_x
+    if com_style[k_so] > rest and time[k_so] > time[0]:
+        rest = max(rest, float(com_style[0]))  # seated, the goal never goes back
         return _rest_at_seat_off(
             time, com_style, time[k_so], rest, (lo_x, hi_x), approach_s, release_s
         )

@@ -7,7 +7,8 @@ clipped sample. Then, by ``RetargetConfig.method``:
 
 * ``"ik"`` (default): the mapped angles are the posture goal of a whole-body IK
   (:mod:`.ik`) that keeps the feet fixed, the pelvis on the seat until seat-off and the
-  centre of mass over the feet from seat-off on (``com_margin_m`` inside the soles); the arms
+  centre of mass over the feet from seat-off on (``com_margin_m`` inside the soles, except
+  where a recording is brought to rest 1 cm inside the heels at seat-off, :mod:`.ik`); the arms
   are aimed at the helper inside the IK. Measured: 1-2 s per recording, CoM margin from
   seat-off >= 30 mm on the bundled demo, >= 10 mm on the real OpenCap recording (which comes to
   rest 1 cm inside the heels at seat-off, :data:`.ik.SEAT_OFF_REST_M`).
@@ -70,7 +71,8 @@ class RetargetConfig:
     # "ik": whole-body IK (talos_sts.pipeline.ik) that keeps the CoM over the feet from seat-off on,
     # toward the human's angles; "angles": the human's angles mapped straight onto the joints.
     method: str = "ik"
-    # [m] the IK keeps the CoM this far inside the soles' front and back edges from seat-off.
+    # [m] the IK keeps the CoM this far inside the soles' front and back edges from seat-off
+    # (a recording brought to rest at seat-off starts from ik.SEAT_OFF_REST_M and blends in).
     com_margin_m: float = 0.03
     # Seat-off as a fraction of the human's rise; None: where the human's hip flexion peaks.
     seat_off_fraction: float | None = None
