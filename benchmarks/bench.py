@@ -63,8 +63,6 @@ FloatArray = NDArray[np.float64]
 
 PAPER_FMINCON_S = 41.0
 PAPER_GA_S = 4922.0
-CTRL_SPEC = int(mujoco.mjtState.mjSTATE_CTRL)
-STATE_SPEC = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
 
 # (key, comparison, threshold): the targets this benchmark checks.
 TARGETS: tuple[tuple[str, str, float], ...] = (
@@ -210,17 +208,23 @@ def bench_throughput(
     model = problem.scene.model
     T = problem.n_steps
     X = sample_weights(problem, plan.big, seed)
-    ctrl = problem.sim.controls(problem.targets, problem.hand_force(X))  # (N, T, nu)
+    # The ceiling steps the very controls the evaluation applies, in one raw call: the servo
+    # targets (with the balance controller, as it corrected them: the rollout's own ctrl) and
+    # the helper's mocap path, with the control spec Simulator.rollout uses. Other controls
+    # would be other physics (measured: the uncorrected targets run about 10 % faster, as
+    # TALOS then falls and its trajectory differs), not a ceiling of the same work.
+    applied = problem.simulate(X).ctrl  # (N, T, nu)
+    ctrl, spec = problem.sim._with_mocap(applied, problem.targets)
     state0 = np.tile(problem.sim.initial_state(), (plan.big, 1))
     data1 = mujoco.MjData(model)
     datas2 = [mujoco.MjData(model) for _ in range(2)]
     pool2 = mujoco.rollout.Rollout(nthread=2)
 
     def ceiling1() -> object:
-        return mujoco.rollout.rollout(model, data1, state0, ctrl, control_spec=CTRL_SPEC)
+        return mujoco.rollout.rollout(model, data1, state0, ctrl, control_spec=spec)
 
     def ceiling2() -> object:
-        return pool2.rollout(model, datas2, state0, ctrl, control_spec=CTRL_SPEC)
+        return pool2.rollout(model, datas2, state0, ctrl, control_spec=spec)
 
     def evaluate_big() -> object:
         return problem.evaluate(X)
