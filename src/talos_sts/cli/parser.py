@@ -206,7 +206,7 @@ def _add_demo(sub: Any) -> None:
         "(--real-motion), a sweep over seat heights (--no-sweep skips it), figures, renders, "
         "videos, table.csv, summary.json and index.html. The four headline runs use robust "
         "design (each candidate scored at 0.9x and 1.1x the pull; --set "
-        "'problem.pull_scales=[1.0]' for the nominal J): about 16 minutes on 2 cores. "
+        "'problem.pull_scales=[1.0]' for the nominal J): about 12-16 minutes on 2 cores. "
         "--quick: about 4 minutes.",
     )
     p.add_argument("--out", type=Path, default=Path("results/demo"), help="output folder")
