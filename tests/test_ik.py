@@ -9,7 +9,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from talos_sts.errors import RetargetError
+from talos_sts.errors import ConfigError, RetargetError
 from talos_sts.pipeline.ik import (
     SEAT_OFF_REST_M,
     com_goal,
@@ -217,6 +217,23 @@ def test_the_real_recordings_plan_reaches_seat_off_at_rest_over_the_heels(real_i
     heel = margin["support_polygon_x_m"][0]
     assert com_x[k] - heel == pytest.approx(SEAT_OFF_REST_M, abs=0.005)
     assert abs(np.gradient(com_x, t)[k]) < 0.05  # [m/s]; the human's own style: 0.3 m/s
+
+
+@needs_real
+def test_where_the_com_rests_at_seat_off_is_a_retarget_setting(scene):
+    res = _timed(str(REAL), scene, config=RetargetConfig(seat_off_rest_m=0.03))
+    margin = res.feasibility["com_margin"]
+    t, com_x = np.asarray(margin["time_s"]), np.asarray(margin["com_x_m"])
+    k = int(np.searchsorted(t, margin["seat_off_s"]))
+    assert com_x[k] - margin["support_polygon_x_m"][0] == pytest.approx(0.03, abs=0.005)
+    assert res.feasibility["config"]["seat_off_rest_m"] == 0.03
+
+
+def test_the_seat_off_rest_settings_are_checked():
+    with pytest.raises(ConfigError, match=r"RetargetConfig\.seat_off_release_s"):
+        RetargetConfig(seat_off_release_s=0.0)
+    with pytest.raises(ConfigError, match=r"RetargetConfig\.seat_off_rest_m"):
+        RetargetConfig(seat_off_rest_m=float("nan"))
 
 
 @needs_real

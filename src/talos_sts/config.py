@@ -37,7 +37,8 @@ unless marked open ``(``) are::
     CostWeights    head, foot_pitch, torso_vel, weights, torque, hand_contact [0, 1e6]
     RetargetConfig time_scale [0.1, 10], max_shoulder_deg [0, 90] deg, blend_s [0, 5] s,
                    dt [1e-3, 0.1] s, com_margin_m [0, 0.1] m, seat_off_fraction [0, 1]
-                   or None, method "ik" | "angles"
+                   or None, seat_off_rest_m [0, 0.1] m, seat_off_approach_s and
+                   seat_off_release_s [0.05, 5] s, method "ik" | "angles"
 
 A rollout is at most :data:`MAX_ROLLOUT_STEPS` steps ((motion + settle_s) / timestep), checked
 before its arrays are allocated. Solver options have their ranges in their own docstrings.
@@ -225,6 +226,9 @@ RANGES: dict[str, dict[str, Rule]] = {
         "dt": Range(1e-3, 0.1, "s"),
         "com_margin_m": Range(0.0, 0.1, "m"),
         "seat_off_fraction": Range(0.0, 1.0, optional=True),
+        "seat_off_rest_m": Range(0.0, 0.1, "m"),
+        "seat_off_approach_s": Range(0.05, 5.0, "s"),
+        "seat_off_release_s": Range(0.05, 5.0, "s"),
     },
 }
 

@@ -63,6 +63,12 @@ from talos_sts.robot.scene import TalosScene
 #: back TALOS leaves the seat, the more forward momentum (the rise's, a late or strong pull's)
 #: its soles can absorb before a heel lifts.
 SEAT_OFF_REST_M = 0.01
+#: [s] the approach to that rest before seat-off and the release into the style after it.
+#: Measured on the real recording (resting at the 3 cm margin, no pull; the verdict fails a heel
+#: lift over 1 cm): approach 0.6 s (about the human's own lean) and release 1.0 s, a heel lifts
+#: 3.1 cm; 1.0 s and 1.0 s, 1.3 cm; 1.0 s and 0.6 s, 0.3 cm: TALOS stands.
+SEAT_OFF_APPROACH_S = 1.0
+SEAT_OFF_RELEASE_S = 0.6
 
 # Joints the sagittal motion drives (the posture task pulls them to the human's style); every
 # other joint is held at its seated value.
@@ -201,12 +207,17 @@ def solve_motion(
     com_margin_m: float,
     iterations: int = 4,
     com_goal_x: NDArray[np.float64] | None = None,
+    rest_margin_m: float = SEAT_OFF_REST_M,
+    approach_s: float = SEAT_OFF_APPROACH_S,
+    release_s: float = SEAT_OFF_RELEASE_S,
 ) -> IkResult:
     """Whole-body IK along ``time`` (T,) [s] toward the posture targets (T, J) [rad] of the
     joints ``posture_names`` (the human's angles mapped onto TALOS), starting seated.
 
     ``com_goal_x`` (T,) [m] replaces the CoM goal built from the style (module doc); a goal the
-    IK cannot meet from seat-off on raises :class:`RetargetError`."""
+    IK cannot meet from seat-off on raises :class:`RetargetError`. ``rest_margin_m`` [m],
+    ``approach_s`` and ``release_s`` [s]: where a style that runs past the heels comes to rest
+    at seat-off (inside the heel edge, at most ``com_margin_m``), and how (module doc)."""
     import mink
 
     started = _time.perf_counter()
@@ -217,8 +228,8 @@ def solve_motion(
     mujoco.mj_comPos(model, data)
     lo_x, hi_x = _com_bounds(model, data, com_margin_m)
     com_style = _style_com(scene, model, time, posture, posture_names)
-    rest_x = lo_x - com_margin_m + min(com_margin_m, SEAT_OFF_REST_M)
-    goal = com_goal(time, com_style, seat_off_s, lo_x, hi_x, rest_x)
+    rest_x = lo_x - com_margin_m + min(com_margin_m, rest_margin_m)
+    goal = com_goal(time, com_style, seat_off_s, lo_x, hi_x, rest_x, approach_s, release_s)
     if com_goal_x is not None:
         goal = np.asarray(com_goal_x, dtype=float).copy()
     values, qpos, com_x, displacement, tilt = _track(
@@ -287,8 +298,8 @@ def com_goal(
     lo_x: float,
     hi_x: float,
     rest_x: float | None = None,
-    approach_s: float = 1.0,
-    release_s: float = 0.6,
+    approach_s: float = SEAT_OFF_APPROACH_S,
+    release_s: float = SEAT_OFF_RELEASE_S,
 ) -> NDArray[np.float64]:
     """The CoM goal [m] (T,) from the style (module doc), only ever forward while seated.
 

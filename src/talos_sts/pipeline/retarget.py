@@ -76,6 +76,13 @@ class RetargetConfig:
     com_margin_m: float = 0.03
     # Seat-off as a fraction of the human's rise; None: where the human's hip flexion peaks.
     seat_off_fraction: float | None = None
+    # Where the human's CoM would cross seat-off ahead of the heel point: the IK's CoM goal
+    # comes to rest this far inside the heel edge [m] at seat-off, approached over
+    # seat_off_approach_s [s] before and released into the human's path over
+    # seat_off_release_s [s] after (talos_sts.pipeline.ik).
+    seat_off_rest_m: float = 0.01
+    seat_off_approach_s: float = 1.0
+    seat_off_release_s: float = 0.6
 
     def __post_init__(self) -> None:
         check_fields(self)  # finite and within talos_sts.config.RANGES["RetargetConfig"]
@@ -147,7 +154,17 @@ def retarget_angles(
     if cfg.method == "ik":
         from talos_sts.pipeline.ik import solve_motion
 
-        ik = solve_motion(scene, t, values, names, seat_off_s, cfg.com_margin_m)
+        ik = solve_motion(
+            scene,
+            t,
+            values,
+            names,
+            seat_off_s,
+            cfg.com_margin_m,
+            rest_margin_m=cfg.seat_off_rest_m,
+            approach_s=cfg.seat_off_approach_s,
+            release_s=cfg.seat_off_release_s,
+        )
         traj = JointTrajectory(t, names, np.clip(ik.values[:, cols], lo, hi), source=label)
         qpos = ik.qpos
         ik_report = ik.report()
