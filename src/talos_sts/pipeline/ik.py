@@ -56,19 +56,9 @@ from talos_sts.errors import RetargetError
 from talos_sts.robot.kinematics import SHOULDER_FLEXION_SIGN, SIDES, shoulder_step
 from talos_sts.robot.scene import TalosScene
 
-#: [m] inside the heel edge: where the CoM goal comes to rest at seat-off when the human's CoM
-#: would cross seat-off further forward (module doc). Measured on the real OpenCap recording
-#: (GA and SLSQP, m = 6, 1200 evaluations): resting 1 cm inside the heels, the pulls found stood
-#: in 8 and 9 of 10 perturbed replays; 3 cm inside (``com_margin_m``), in 7 and 6: the farther
-#: back TALOS leaves the seat, the more forward momentum (the rise's, a late or strong pull's)
-#: its soles can absorb before a heel lifts.
-SEAT_OFF_REST_M = 0.01
-#: [s] the approach to that rest before seat-off and the release into the style after it.
-#: Measured on the real recording (resting at the 3 cm margin, no pull; the verdict fails a heel
-#: lift over 1 cm): approach 0.6 s (about the human's own lean) and release 1.0 s, a heel lifts
-#: 3.1 cm; 1.0 s and 1.0 s, 1.3 cm; 1.0 s and 0.6 s, 0.3 cm: TALOS stands.
-SEAT_OFF_APPROACH_S = 1.0
-SEAT_OFF_RELEASE_S = 0.6
+#: Defaults of ``RetargetConfig.seat_off_rest_m`` [m] (inside the heel edge, where the CoM goal
+#: comes to rest at seat-off), ``seat_off_approach_s`` and ``seat_off_release_s`` [s]; why: there.
+SEAT_OFF_REST_M, SEAT_OFF_APPROACH_S, SEAT_OFF_RELEASE_S = 0.01, 1.0, 0.6
 
 # Joints the sagittal motion drives (the posture task pulls them to the human's style); every
 # other joint is held at its seated value.
