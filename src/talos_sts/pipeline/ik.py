@@ -53,6 +53,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from talos_sts.errors import RetargetError
+from talos_sts.robot.helper import smoothstep5
 from talos_sts.robot.kinematics import SHOULDER_FLEXION_SIGN, SIDES, shoulder_step
 from talos_sts.robot.scene import TalosScene
 
@@ -313,7 +314,7 @@ def com_goal(
     goal[after] = np.clip(com_style[after], lo_x, hi_x)
     shift = float(np.clip(com_style[k_so], lo_x, hi_x) - com_style[k_so])
     if time[k_so] > time[0]:
-        ramp = _min_jerk((time - time[0]) / (time[k_so] - time[0]))
+        ramp = smoothstep5((time - time[0]) / (time[k_so] - time[0]))
         goal[~after] = np.clip(com_style[~after] + shift * ramp[~after], None, hi_x)
     # Seated, the CoM only travels forward, as the human's trunk flexion carries it: the angle
     # mapping blends into the human's seated legs (another knee angle and shank tilt), which
@@ -321,12 +322,6 @@ def com_goal(
     # and TALOS would rock back on the seat.
     goal[~after] = np.maximum.accumulate(goal[~after])
     return goal
-
-
-def _min_jerk(u: NDArray[np.float64]) -> NDArray[np.float64]:
-    """The minimum-jerk ramp 0 -> 1 of u (clipped to [0, 1]), at rest at both ends."""
-    u = np.clip(u, 0.0, 1.0)
-    return np.asarray(u**3 * (10 - 15 * u + 6 * u**2))
 
 
 def _rest_at_seat_off(
@@ -343,9 +338,9 @@ def _rest_at_seat_off(
     the soles' ``box`` (lo, hi), over ``release_s``."""
     x0 = float(com_style[0])
     t0 = max(float(time[0]), t_so - approach_s)
-    before = x0 + (rest_x - x0) * _min_jerk((time - t0) / max(t_so - t0, 1e-9))
+    before = x0 + (rest_x - x0) * smoothstep5((time - t0) / max(t_so - t0, 1e-9))
     style = np.clip(com_style, *box)
-    after = rest_x + (style - rest_x) * _min_jerk((time - t_so) / max(release_s, 1e-9))
+    after = rest_x + (style - rest_x) * smoothstep5((time - t_so) / max(release_s, 1e-9))
     return np.where(time < t_so, before, after)
 
 
