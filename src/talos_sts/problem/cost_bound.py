@@ -67,9 +67,12 @@ class CostBound:
         self.bound = np.asarray(bound, dtype=np.float64).reshape(-1)
         self.replays = int(replays)
         self.aggregate = aggregate
-        n_rows = self.bound.size * self.replays
-        self.stopped = np.zeros(n_rows, dtype=bool)
-        self.stopped_at = np.full(n_rows, -1, dtype=np.int64)
+        self.stopped_at = np.full(self.bound.size * self.replays, -1, dtype=np.int64)
+
+    @property
+    def stopped(self) -> NDArray[np.bool_]:
+        """The rows (N,) this check dropped (a drop is after a chunk, so at a step >= 1)."""
+        return np.asarray(self.stopped_at >= 0)
 
     def lower_bound(self, series: Series) -> NDArray[np.float64]:
         """Lower bound of every candidate's J (n,) from the series so far (NaN: unknown, e.g.
@@ -88,5 +91,4 @@ class CostBound:
             over = lower * (1.0 - REL_MARGIN) > self.bound
         drop = np.repeat(over, self.replays) & live
         self.stopped_at[drop] = series.steps
-        self.stopped |= drop
         return drop
