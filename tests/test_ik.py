@@ -180,13 +180,18 @@ def test_a_style_that_leans_past_the_heels_is_brought_to_rest_over_them_at_seat_
     assert np.allclose(goal[later], np.clip(style[later], lo, hi))
 
 
-def test_the_bundled_demonstration_keeps_its_own_path_onto_the_heel_point(demo_ik):
-    margin = demo_ik.feasibility["com_margin"]
+def _seat_off_com(res: Retargeted) -> tuple[float, float]:
+    """The IK's CoM at seat-off: [m] inside the heel edge, and its speed [m/s]."""
+    margin = res.feasibility["com_margin"]
     t, com_x = np.asarray(margin["time_s"]), np.asarray(margin["com_x_m"])
     k = int(np.searchsorted(t, margin["seat_off_s"]))
-    heel = margin["support_polygon_x_m"][0]
+    return float(com_x[k] - margin["support_polygon_x_m"][0]), float(np.gradient(com_x, t)[k])
+
+
+def test_the_bundled_demonstration_keeps_its_own_path_onto_the_heel_point(demo_ik):
+    inside, _ = _seat_off_com(demo_ik)
     # com_margin_m inside the heel edge (the style's branch), not SEAT_OFF_REST_M (at rest)
-    assert com_x[k] - heel == pytest.approx(RetargetConfig().com_margin_m, abs=0.002)
+    assert inside == pytest.approx(RetargetConfig().com_margin_m, abs=0.002)
 
 
 def test_a_style_only_just_ahead_of_the_heel_point_is_brought_to_rest_too():
@@ -211,21 +216,15 @@ def test_a_style_that_reaches_seat_off_behind_the_heels_keeps_its_own_path():
 
 @needs_real
 def test_the_real_recordings_plan_reaches_seat_off_at_rest_over_the_heels(real_ik):
-    margin = real_ik.feasibility["com_margin"]
-    t, com_x = np.asarray(margin["time_s"]), np.asarray(margin["com_x_m"])
-    k = int(np.searchsorted(t, margin["seat_off_s"]))
-    heel = margin["support_polygon_x_m"][0]
-    assert com_x[k] - heel == pytest.approx(SEAT_OFF_REST_M, abs=0.005)
-    assert abs(np.gradient(com_x, t)[k]) < 0.05  # [m/s]; the human's own style: 0.3 m/s
+    inside, speed = _seat_off_com(real_ik)
+    assert inside == pytest.approx(SEAT_OFF_REST_M, abs=0.005)
+    assert abs(speed) < 0.05  # [m/s]; the human's own style: 0.3 m/s
 
 
 @needs_real
 def test_where_the_com_rests_at_seat_off_is_a_retarget_setting(scene):
     res = _timed(str(REAL), scene, config=RetargetConfig(seat_off_rest_m=0.03))
-    margin = res.feasibility["com_margin"]
-    t, com_x = np.asarray(margin["time_s"]), np.asarray(margin["com_x_m"])
-    k = int(np.searchsorted(t, margin["seat_off_s"]))
-    assert com_x[k] - margin["support_polygon_x_m"][0] == pytest.approx(0.03, abs=0.005)
+    assert _seat_off_com(res)[0] == pytest.approx(0.03, abs=0.005)
     assert res.feasibility["config"]["seat_off_rest_m"] == 0.03
 
 
