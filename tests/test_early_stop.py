@@ -190,17 +190,28 @@ def test_the_bound_aggregates_replays_as_the_cost_does_and_ignores_nan():
     rows = np.array([1.0, 5.0, 2.0, 2.0, np.nan, 9.0])  # 3 candidates x 2 replays
     series = Series(*(np.zeros((6, 3, 1)) for _ in range(4)))
     bound = np.array([2.5, 2.5, 2.5])
-    mean = CostBound(lambda s: rows, bound, 2, "mean")
+    mean = CostBound(lambda s, r: rows[r], bound, 2, "mean")
     np.testing.assert_array_equal(mean.lower_bound(series), [3.0, 2.0, np.nan])
     live = np.ones(6, dtype=bool)
     assert mean(series, live).tolist() == [True, True, False, False, False, False]
-    worst = CostBound(lambda s: rows, bound, 2, "max")
+    worst = CostBound(lambda s, r: rows[r], bound, 2, "max")
     live[1] = False  # a replay already dropped (by the fall test) is not dropped again
     assert worst(series, live).tolist() == [True, False, False, False, False, False]
     assert worst.stopped_at.tolist() == [3, -1, -1, -1, -1, -1]
     # just at the bound (within the rounding margin) is not over it
-    at = CostBound(lambda s: np.array([2.5 * (1 + 1e-12)]), np.array([2.5]), 1, "mean")
+    at = CostBound(lambda s, r: np.array([2.5 * (1 + 1e-12)]), np.array([2.5]), 1, "mean")
     assert not at(series, np.ones(1, dtype=bool)).any()
+
+
+def test_the_bound_checks_a_block_of_whole_candidates_against_their_own_bounds():
+    rows = np.array([1.0, 5.0, 2.0, 2.0, 4.0, 9.0])  # 3 candidates x 2 replays
+    bound = np.array([9.0, 1.0, 9.0])  # only the middle candidate (mean 2.0) is over its own
+    check = CostBound(lambda s, r: rows[r], bound, 2, "mean")
+    block = Series(*(np.zeros((2, 3, 1)) for _ in range(4)))  # rows 2:4, the middle candidate
+    assert check(block, np.ones(2, dtype=bool), slice(2, 4)).tolist() == [True, True]
+    last = Series(*(np.zeros((2, 3, 1)) for _ in range(4)))
+    assert check(last, np.ones(2, dtype=bool), slice(4, 6)).tolist() == [False, False]
+    assert check.stopped_at.tolist() == [-1, -1, 3, 3, -1, -1]
 
 
 @pytest.mark.parametrize("early_stop", [False, True])

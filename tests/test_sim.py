@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 
 from talos_sts.errors import SimulationError, TrajectoryError
-from talos_sts.robot.sim import Simulator, check_finite
+from talos_sts.robot.rollout_result import check_finite
+from talos_sts.robot.sim import Simulator
 
 
 def _hold(scene, qpos, steps):

@@ -29,7 +29,7 @@ def test_standing_still_is_judged_stood_and_a_fall_is_not(scene, sim):
 
 
 def test_a_diverged_rollout_is_judged_failed_without_handing_nan_to_mujoco(scene, sim):
-    from talos_sts.robot.sim import RolloutResult
+    from talos_sts.robot.rollout_result import RolloutResult
 
     t = 30
     qpos = np.tile(scene.seated_qpos, (1, t, 1))

@@ -112,8 +112,8 @@ if TYPE_CHECKING:
 
     from talos_sts.motion.types import JointAngles
     from talos_sts.problem.trajectory import JointTrajectory
+    from talos_sts.robot.rollout_result import RolloutResult
     from talos_sts.robot.scene import TalosScene
-    from talos_sts.robot.sim import RolloutResult
 
 log = logging.getLogger(__name__)
 

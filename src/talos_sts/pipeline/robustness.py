@@ -27,7 +27,8 @@ from numpy.typing import NDArray
 from talos_sts.errors import ConfigError
 from talos_sts.problem.costs import total_cost
 from talos_sts.problem.standup import StandUpProblem, shifted
-from talos_sts.robot.sim import RolloutResult, Simulator
+from talos_sts.robot.rollout_result import RolloutResult
+from talos_sts.robot.sim import Simulator
 from talos_sts.robot.verdict import judge
 from talos_sts.robot.worlds import perturbed_model
 

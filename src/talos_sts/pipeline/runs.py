@@ -37,8 +37,9 @@ from talos_sts.problem.standup import StandUpConfig, StandUpProblem
 from talos_sts.problem.trajectory import FORCE_COMPONENT_COLUMNS, JointTrajectory
 from talos_sts.robot.helper import PullSummary, summarize_pull
 from talos_sts.robot.kinematics import SIDES
+from talos_sts.robot.rollout_result import RolloutResult
 from talos_sts.robot.scene import SceneConfig, TalosScene
-from talos_sts.robot.sim import RolloutResult, Simulator
+from talos_sts.robot.sim import Simulator
 from talos_sts.robot.torques import (
     JointTorqueUsage,
     joint_torques,

@@ -46,8 +46,9 @@ class CostBound:
     """The chunk loop's ``check`` that drops candidates whose J surely exceeds their bound.
 
     Args:
-        partial_cost: J of every row (N,) from the series of the first steps (the problem's own
-            cost on a :class:`~talos_sts.robot.early_stop.Series`; a lower bound of the final J).
+        partial_cost: ``partial_cost(series, rows)``, J of the batch's rows ``rows`` (a slice;
+            B,) from their series of the first steps (the problem's own cost on a
+            :class:`~talos_sts.robot.early_stop.Series`; a lower bound of the final J).
         bound: the solver's bound per candidate (n,); ``+inf``: none.
         replays: rows per candidate (N = n * replays, candidate-major).
         aggregate: ``"mean"`` or ``"max"``: how a candidate's replays make its J.
@@ -58,7 +59,7 @@ class CostBound:
 
     def __init__(
         self,
-        partial_cost: Callable[[Series], NDArray[np.float64]],
+        partial_cost: Callable[[Series, slice], NDArray[np.float64]],
         bound: NDArray[np.float64],
         replays: int,
         aggregate: str,
@@ -74,21 +75,26 @@ class CostBound:
         """The rows (N,) this check dropped (a drop is after a chunk, so at a step >= 1)."""
         return np.asarray(self.stopped_at >= 0)
 
-    def lower_bound(self, series: Series) -> NDArray[np.float64]:
-        """Lower bound of every candidate's J (n,) from the series so far (NaN: unknown, e.g.
-        a replay whose state went non-finite)."""
-        rows = np.asarray(self.partial_cost(series), dtype=np.float64)
-        per = rows.reshape(self.bound.size, self.replays)
+    def lower_bound(self, series: Series, rows: slice = slice(None)) -> NDArray[np.float64]:
+        """Lower bound of the J of the candidates of rows ``rows`` (whole candidates; default:
+        all) from their series so far (NaN: unknown, e.g. a replay whose state went non-finite)."""
+        costs = np.asarray(self.partial_cost(series, rows), dtype=np.float64)
+        per = costs.reshape(-1, self.replays)
         return np.asarray(per.max(axis=1) if self.aggregate == "max" else per.mean(axis=1))
 
-    def __call__(self, series: Series, live: NDArray[np.bool_]) -> NDArray[np.bool_]:
-        """The live rows (N,) to drop: all replays of a candidate whose bound is passed."""
-        finite = np.isfinite(self.bound)
+    def __call__(
+        self, series: Series, live: NDArray[np.bool_], rows: slice = slice(None)
+    ) -> NDArray[np.bool_]:
+        """Of the batch's rows ``rows`` (whole candidates; default: all), the live ones (B,) to
+        drop: all replays of a candidate whose bound is passed."""
+        a, b, _ = rows.indices(self.stopped_at.size)
+        bound = self.bound[a // self.replays : b // self.replays]
+        finite = np.isfinite(bound)
         if not (finite & live.reshape(-1, self.replays).any(axis=1)).any():
             return np.zeros_like(live)
-        lower = self.lower_bound(series)
+        lower = self.lower_bound(series, rows)
         with np.errstate(invalid="ignore"):  # NaN compares False: never stopped on it
-            over = lower * (1.0 - REL_MARGIN) > self.bound
+            over = lower * (1.0 - REL_MARGIN) > bound
         drop = np.repeat(over, self.replays) & live
-        self.stopped_at[drop] = series.steps
+        self.stopped_at[a:b][drop] = series.steps
         return drop

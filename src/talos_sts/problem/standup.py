@@ -56,8 +56,9 @@ from talos_sts.problem.rbf import RBFBasis
 from talos_sts.problem.trajectory import ForceProfile, JointTrajectory
 from talos_sts.robot.early_stop import EarlyStop, Series, early_stop_penalty
 from talos_sts.robot.kinematics import SIDES
+from talos_sts.robot.rollout_result import RolloutResult
 from talos_sts.robot.scene import TalosScene
-from talos_sts.robot.sim import RolloutResult, Simulator
+from talos_sts.robot.sim import Simulator
 from talos_sts.robot.torques import servo_torques
 from talos_sts.robot.verdict import foot_pitch, measure
 from talos_sts.robot.worlds import perturbed_model, seated_start_qpos
@@ -334,13 +335,13 @@ class StandUpProblem(BatchProblem):
             return self.early_stop, None
         Xk, kw = np.repeat(X, k, axis=0), self.config.k
 
-        def partial_cost(series: Series) -> NDArray[np.float64]:
-            return total_cost(self.terms_of(Xk, series), kw)[0]
+        def partial_cost(series: Series, rows: slice) -> NDArray[np.float64]:
+            return total_cost(self.terms_of(Xk[rows], series), kw)[0]
 
         check = CostBound(partial_cost, b, k, self.config.robust)
         if self.early_stop is None:  # the cost bound alone: no fall test
-            return EarlyStop(head_z_min=-np.inf, falls=False, check=check), check
-        return dataclasses.replace(self.early_stop, check=check), check
+            return EarlyStop(head_z_min=-np.inf, falls=False, check=check, group=k), check
+        return dataclasses.replace(self.early_stop, check=check, group=k), check
 
     def evaluate(self, X: NDArray[np.float64], bound: ArrayLike | None = None) -> Evaluation:
         X = np.atleast_2d(np.asarray(X, dtype=float))

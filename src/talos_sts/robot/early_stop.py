@@ -68,9 +68,11 @@ class Series:
         return int(self.sensordata.shape[1])
 
 
-#: ``check(series, live) -> (N,) bool``: which rollouts to drop after the chunk that ended at
-#: step ``series.steps``; ``live`` (N,) marks those not dropped yet (only they can be dropped).
-ChunkCheck = Callable[[Series, NDArray[np.bool_]], NDArray[np.bool_]]
+#: ``check(series, live, rows) -> (B,) bool``: which rollouts of the batch's rows ``rows`` (a
+#: slice: the chunk loop runs blocks of rows independently, see :meth:`EarlyStop.drop`) to drop
+#: after the chunk that ended at step ``series.steps``; ``series`` holds those B rows and
+#: ``live`` (B,) marks those not dropped yet (only they can be dropped).
+ChunkCheck = Callable[[Series, NDArray[np.bool_], slice], NDArray[np.bool_]]
 
 
 @dataclass(frozen=True)
@@ -82,7 +84,8 @@ class EarlyStop:
     ``chunk_steps``: the check period of an open-loop rollout (with the balance controller, its
     own ``chunk_steps``); ``after_step``: no fall test before this step; ``falls``: whether the
     fall test is made at all; ``check``: the caller's own test, made after every chunk
-    (:data:`ChunkCheck`; ``None``: none).
+    (:data:`ChunkCheck`; ``None``: none); ``group``: rows per candidate, which the chunk loop
+    keeps in one block so that ``check`` sees all of a candidate's replays together.
     """
 
     head_z_min: float
@@ -91,6 +94,7 @@ class EarlyStop:
     after_step: int = 0
     falls: bool = True
     check: ChunkCheck | None = None
+    group: int = 1
 
     @classmethod
     def of(cls, scene: TalosScene, head_drop_m: float = 0.3) -> EarlyStop:
@@ -105,11 +109,13 @@ class EarlyStop:
         state: NDArray[np.float64],
         ctrl: NDArray[np.float64],
         steps: int,
+        rows: slice = slice(None),
     ) -> NDArray[np.bool_]:
-        """Of the ``live`` rollouts (N,), those to drop after the chunk ending at step ``steps``
-        (N,): the fallen ones (:meth:`down`, from step ``after_step`` on) and those ``check``
-        names. ``sens`` (N, T, nsensordata), ``state`` (N, T, nstate) full physics and ``ctrl``
-        (N, T, >= nu) the chunk loop's arrays, filled up to ``steps``."""
+        """Of the ``live`` rollouts (B,), those to drop after the chunk ending at step ``steps``
+        (B,): the fallen ones (:meth:`down`, from step ``after_step`` on) and those ``check``
+        names. ``sens`` (B, T, nsensordata), ``state`` (B, T, nstate) full physics and ``ctrl``
+        (B, T, >= nu) the chunk loop's arrays, filled up to ``steps``, of the batch's rows
+        ``rows`` (default: all, B = N)."""
         out = np.zeros_like(live)
         if self.falls and steps > self.after_step:
             out |= self.down(scene, sens[:, steps - 1])
@@ -122,7 +128,7 @@ class EarlyStop:
                 state[:, s, 1 + m.nq : 1 + m.nq + m.nv],
                 ctrl[:, s, : scene.nu],
             )
-            out |= np.asarray(self.check(series, live.copy()), dtype=bool)
+            out |= np.asarray(self.check(series, live.copy(), rows), dtype=bool)
         return np.asarray(live & out)
 
     def down(self, scene: TalosScene, sensors: NDArray[np.float64]) -> NDArray[np.bool_]:

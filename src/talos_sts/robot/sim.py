@@ -9,20 +9,23 @@ Python, kept as the reference the batched path is tested against.
 
 With TALOS's balance on (``scene.balance.mode = "com"``, the default, :mod:`.balance`) the
 joint targets are corrected from the measured centre of mass: the batch is rolled forward in
-chunks of ``chunk_steps`` steps, each chunk one ``mujoco.rollout`` call in C threads (the
-persistent pool), and between chunks the correction of every rollout is computed in NumPy from
-the chunk's last sensor row and held over the next chunk. Each chunk starts from the previous
-chunk's full physics state with the solver's warm start cleared (``mujoco.rollout`` takes no
-warm start from its own output); the serial reference does the same, so both agree. Every
-caller of :meth:`Simulator.rollout` (the stand-up problem, the robustness replays, the CLI) gets
-the controller with the scene.
+chunks of ``chunk_steps`` steps and between chunks the correction of every rollout is computed
+in NumPy from the chunk's last sensor row and held over the next chunk. A rollout's loop needs
+only its own sensors, so the batch is cut into blocks of rows (about four per core) and a worker
+thread per core runs a whole block, chunk after chunk, one ``mujoco.rollout`` call on that
+thread per chunk (the GIL released in C), then takes the next block: there is no barrier across
+the batch between chunks. Each chunk starts from the previous chunk's full physics state with
+the solver's warm start cleared (``mujoco.rollout`` takes no warm start from its own output);
+the serial reference does the same, so both agree, and a rollout's series do not depend on the
+block it ran in. Every caller of :meth:`Simulator.rollout` (the stand-up problem, the robustness
+replays, the CLI) gets the controller with the scene.
 
 With an early stop (``rollout(..., early_stop=...)``, :mod:`talos_sts.robot.early_stop`) the same
 chunk loop runs (open loop in chunks of ``early_stop.chunk_steps``) and drops the rollouts in
-which TALOS is down, or that the caller's ``check`` names; their series hold their last values.
-Open loop, every rollout of a chunk is then its own ``mujoco.rollout`` call (a thread per core,
-the GIL released in C) that starts from MuJoCo's warm start at the end of its previous chunk,
-so a rollout that is never dropped is, bit for bit, the one-call rollout.
+which TALOS is down, or that the caller's ``check`` names (a block holds whole candidates, the
+check sees a block); their series hold their last values. Open loop, every rollout of a chunk
+is then its own call that starts from MuJoCo's warm start at the end of its previous chunk, so
+a rollout that is never dropped is, bit for bit, the one-call rollout.
 
 Model scenarios (robust design, ``rollout(..., models=...)``): each rollout may run on its
 own copy of the model (:func:`.worlds.perturbed_model`, same sizes: one ``mujoco.rollout``
@@ -34,6 +37,7 @@ model only; the controller reads each rollout's own sensors.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import logging
 import os
 import threading
@@ -47,9 +51,10 @@ import mujoco.rollout
 import numpy as np
 from numpy.typing import NDArray
 
-from talos_sts.errors import ConfigError, SimulationError, TrajectoryError
+from talos_sts.errors import ConfigError, TrajectoryError
 from talos_sts.process import route_mujoco_warnings
 from talos_sts.robot.balance import BalanceController, planned_com_x
+from talos_sts.robot.rollout_result import RolloutResult, finite_state
 from talos_sts.robot.scene import TalosScene
 
 if TYPE_CHECKING:
@@ -66,50 +71,6 @@ HELPER_CTRL_SPEC = (
     | mujoco.mjtState.mjSTATE_MOCAP_POS
     | mujoco.mjtState.mjSTATE_MOCAP_QUAT
 )
-
-
-@dataclass(frozen=True)
-class RolloutResult:
-    """Time series of one batch of rollouts.
-
-    ``time`` (T,) [s] after each step; ``sensordata`` (N, T, nsensordata); ``qpos`` (N, T, nq);
-    ``qvel`` (N, T, nv); ``ctrl`` (N, T, nu) as applied. ``diverged`` (N,) marks rollouts whose
-    state went non-finite or exploded (their series are not meaningful). ``stopped_at`` (N,),
-    only with an early stop: the step from which a rollout's series hold their last values
-    (T: simulated fully).
-    """
-
-    time: NDArray[np.float64]
-    sensordata: NDArray[np.float64]
-    qpos: NDArray[np.float64]
-    qvel: NDArray[np.float64]
-    ctrl: NDArray[np.float64]
-    diverged: NDArray[np.bool_]
-    stopped_at: NDArray[np.int64] | None = None
-
-    @property
-    def n(self) -> int:
-        return int(self.sensordata.shape[0])
-
-    def take(self, i: int) -> RolloutResult:
-        """Rollout ``i`` of the batch, as a batch of one."""
-        s = slice(i, i + 1)
-        return RolloutResult(
-            self.time,
-            self.sensordata[s],
-            self.qpos[s],
-            self.qvel[s],
-            self.ctrl[s],
-            self.diverged[s],
-            None if self.stopped_at is None else self.stopped_at[s],
-        )
-
-    @property
-    def early_stopped(self) -> NDArray[np.bool_]:
-        """(N,): which rollouts an early stop dropped before their last step."""
-        if self.stopped_at is None:
-            return np.zeros(self.n, dtype=bool)
-        return np.asarray(self.stopped_at < self.time.size)
 
 
 def default_threads() -> int:
@@ -300,106 +261,79 @@ class Simulator:
     ) -> RolloutResult:
         """Chunked rollouts: with the balance controller and/or an early stop (see the module
         docstring). ``state0`` (N, nstate); ``models``: one per rollout, or None (the scene's)."""
-        ctl = self.balance
-        if ctl is not None:
-            L = ctl.config.chunk_steps
-        else:
-            assert early_stop is not None
-            L = early_stop.chunk_steps
         n, t, _ = full.shape
-        ref = self.com_reference(joint_targets) if ctl is not None else None
-        applied = full.copy()
-        state = np.empty((n, t, self._nstate))
-        sens = np.empty((n, t, self.model.nsensordata))
-        x0 = np.broadcast_to(state0, (n, self._nstate)).copy()
-        # Open loop: MuJoCo's warm start carried from chunk to chunk (one call's physics).
-        warm = np.zeros((n, self.model.nv)) if ctl is None else None
-        live = np.ones(n, dtype=bool)
-        stopped_at = np.full(n, t, dtype=np.int64)
-        dt = self.model.opt.timestep
-        for c, k0 in enumerate(range(0, t, L)):
-            k1 = min(k0 + L, t)
-            if ctl is not None and ref is not None and c:
-                cols = ctl.columns
-                applied[:, k0:k1, cols] += ctl.correction(sens[:, k0 - 1], float(ref[c]))[:, None]
-            rows, held = np.flatnonzero(live), np.flatnonzero(~live)
-            if rows.size:
-                ctrl = np.ascontiguousarray(applied[rows, k0:k1])
-                chunk_models = None if models is None else [models[i] for i in rows]
-                st, sd = self._chunk(
-                    np.ascontiguousarray(x0[rows]), ctrl, spec, warm, rows, chunk_models
-                )
-                state[rows, k0:k1] = st
-                sens[rows, k0:k1] = sd
-                x0[rows] = st[:, -1]
-            if held.size:  # dropped: hold the last state, sensors and controls; time runs on
-                clock = (
-                    state[rows[0], k0:k1, 0]
-                    if rows.size
-                    else state[held[0], k0 - 1, 0] + dt * np.arange(1, k1 - k0 + 1)
-                )
-                state[held, k0:k1] = x0[held, None]
-                state[held, k0:k1, 0] = clock
-                sens[held, k0:k1] = sens[held, k0 - 1, None]
-                applied[held, k0:k1] = applied[held, k0 - 1, None]
-            if early_stop is not None and k1 < t:  # the fall test and/or the caller's check
-                down = early_stop.drop(self.scene, live, sens, state, applied, k1)
-                stopped_at[down] = k1
-                live &= ~down
-        result = self._result(state, sens, applied[:, :, : self.scene.nu])
+        loop = _ChunkLoop(
+            sim=self,
+            spec=spec,
+            ref=None if self.balance is None else self.com_reference(joint_targets),
+            early_stop=early_stop,
+            models=models,
+            applied=full.copy(),
+            state=np.empty((n, t, self._nstate)),
+            sens=np.empty((n, t, self.model.nsensordata)),
+            x0=np.broadcast_to(state0, (n, self._nstate)).copy(),
+            stopped_at=np.full(n, t, dtype=np.int64),
+        )
+        # Every rollout's loop needs only its own sensors (and a candidate's check its own
+        # replays), so blocks of rows run their chunks independently, a worker thread per core
+        # taking the next block: no barrier between chunks (a per-chunk barrier over the whole
+        # batch cost 5-15 % of the wall time, measured), and the GIL is released in C.
+        group = 1 if early_stop is None else early_stop.group
+        blocks = _blocks(n, group, 1 if self.nthread == 1 else 4 * self.nthread)
+        if len(blocks) == 1:
+            loop.run(*blocks[0])
+        else:
+            if self._workers is None:
+                self._workers = ThreadPoolExecutor(self.nthread, thread_name_prefix="talos-sim")
+            list(self._workers.map(lambda ab: loop.run(*ab), blocks))
+        result = self._result(loop.state, loop.sens, loop.applied[:, :, : self.scene.nu])
         if early_stop is None:
             return result
-        return dataclasses.replace(result, stopped_at=stopped_at)
+        return dataclasses.replace(result, stopped_at=loop.stopped_at)
 
-    def _chunk(
+    def _thread_rollout(self) -> tuple[mujoco.MjData, mujoco.rollout.Rollout]:
+        """This thread's own MjData and single-thread rollout (it runs on the caller)."""
+        local = self._local
+        if not hasattr(local, "data"):
+            local.data = mujoco.MjData(self.model)
+            local.pool = mujoco.rollout.Rollout(nthread=0)
+        return local.data, local.pool
+
+    def _step(
         self,
         x0: NDArray[np.float64],
         ctrl: NDArray[np.float64],
         spec: mujoco.mjtState,
         warm: NDArray[np.float64] | None,
         rows: NDArray[np.intp],
-        models: list[mujoco.MjModel] | None = None,
+        models: Sequence[mujoco.MjModel] | None,
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """One chunk of the rollouts ``rows``: states and sensors (len(rows), L, ...).
+        """One chunk of a block's rollouts ``rows`` on this thread: states and sensors
+        (len(rows), L, ...) from their states ``x0`` and controls ``ctrl`` (len(rows), L, ...).
 
-        ``warm`` None (the balance controller's chunks): one batched call on the thread pool,
-        the warm start cleared. Else (nbatch, nv), the warm start of every rollout of the batch,
-        updated: each rollout is one call starting from its own. ``models``: the model of each
-        of ``rows`` (None: the scene's).
+        ``warm`` None (the balance controller's chunks): one call, the warm start cleared. Else
+        (block, nv), the warm start of every rollout of the block, updated: one call per
+        rollout, each starting from its own. ``models``: the block's (None: the scene's).
         """
+        data, pool = self._thread_rollout()
         if warm is None:
-            model = self.model if models is None else models
-            st, sd = self._pool.rollout(model, self._datas, x0, ctrl, control_spec=spec)
+            model = self.model if models is None else [models[i] for i in rows]
+            st, sd = pool.rollout(model, data, x0, ctrl, control_spec=spec)
             return st, sd
         out_state = np.empty((rows.size, ctrl.shape[1], self._nstate))
         out_sens = np.empty((rows.size, ctrl.shape[1], self.model.nsensordata))
-        w = warm
-
-        def one(j: int) -> None:
-            local = self._local
-            if not hasattr(local, "data"):
-                local.data = mujoco.MjData(self.model)
-                local.pool = mujoco.rollout.Rollout(nthread=0)
-            d, i = local.data, rows[j]
-            local.pool.rollout(
-                self.model if models is None else models[j],
-                d,
+        for j, i in enumerate(rows):
+            pool.rollout(
+                self.model if models is None else models[i],
+                data,
                 x0[j : j + 1],
                 ctrl[j : j + 1],
                 control_spec=spec,
-                initial_warmstart=w[i : i + 1],
+                initial_warmstart=warm[i : i + 1],
                 state=out_state[j : j + 1],
                 sensordata=out_sens[j : j + 1],
             )
-            w[i] = d.qacc_warmstart
-
-        if self.nthread == 1 or rows.size == 1:
-            for j in range(rows.size):
-                one(j)
-        else:
-            if self._workers is None:
-                self._workers = ThreadPoolExecutor(self.nthread, thread_name_prefix="talos-sim")
-            list(self._workers.map(one, range(rows.size)))
+            warm[i] = data.qacc_warmstart
         return out_state, out_sens
 
     def rollout_serial(
@@ -485,16 +419,76 @@ class Simulator:
         return RolloutResult(time, sens, qpos, qvel, ctrl, bad)
 
 
-def finite_state(q: NDArray[np.float64], limit: float = 1e6) -> bool:
-    """Whether a state vector may be handed to MuJoCo's kinematics: finite and ``|q| <= limit``."""
-    return bool(np.all(np.isfinite(q)) and np.all(np.abs(q) <= limit))
+@dataclass(frozen=True)
+class _ChunkLoop:
+    """One chunked rollout call's arrays (N, ...), shared by the blocks of rows that run it: a
+    block reads and writes only its own rows (views of these arrays)."""
+
+    sim: Simulator
+    spec: mujoco.mjtState
+    ref: NDArray[np.float64] | None  # the balance controller's CoM reference per chunk
+    early_stop: EarlyStop | None
+    models: list[mujoco.MjModel] | None
+    applied: NDArray[np.float64]  # (N, T, ncontrol): controls, corrected as the loop goes
+    state: NDArray[np.float64]  # (N, T, nstate)
+    sens: NDArray[np.float64]  # (N, T, nsensordata)
+    x0: NDArray[np.float64]  # (N, nstate): each rollout's state at the end of its last chunk
+    stopped_at: NDArray[np.int64]  # (N,)
+
+    def run(self, a: int, b: int) -> None:
+        """All the chunks of rows ``a:b``."""
+        sim, ctl, stop = self.sim, self.sim.balance, self.early_stop
+        if ctl is not None:
+            L = ctl.config.chunk_steps
+        else:
+            assert stop is not None
+            L = stop.chunk_steps
+        applied, state, sens, x0 = (v[a:b] for v in (self.applied, self.state, self.sens, self.x0))
+        models = None if self.models is None else self.models[a:b]
+        t = state.shape[1]
+        # Open loop: MuJoCo's warm start carried from chunk to chunk (one call's physics).
+        warm = np.zeros((b - a, sim.model.nv)) if ctl is None else None
+        live = np.ones(b - a, dtype=bool)
+        for c, k0 in enumerate(range(0, t, L)):
+            k1 = min(k0 + L, t)
+            if ctl is not None and self.ref is not None and c:
+                applied[:, k0:k1, ctl.columns] += ctl.correction(
+                    sens[:, k0 - 1], float(self.ref[c])
+                )[:, None]
+            rows, held = np.flatnonzero(live), np.flatnonzero(~live)
+            if rows.size:
+                st, sd = sim._step(x0[rows], applied[rows, k0:k1], self.spec, warm, rows, models)
+                state[rows, k0:k1] = st
+                sens[rows, k0:k1] = sd
+                x0[rows] = st[:, -1]
+            if held.size:  # dropped: hold the last state, sensors and controls; time runs on
+                state[held, k0:k1] = x0[held, None]
+                state[held, k0:k1, 0] = (
+                    state[rows[0], k0:k1, 0]
+                    if rows.size
+                    else _clock(state[held[0], k0 - 1, 0], sim.model.opt.timestep, k1 - k0)
+                )
+                sens[held, k0:k1] = sens[held, k0 - 1, None]
+                applied[held, k0:k1] = applied[held, k0 - 1, None]
+            if stop is not None and k1 < t:  # the fall test and/or the caller's check
+                down = stop.drop(sim.scene, live, sens, state, applied, k1, rows=slice(a, b))
+                self.stopped_at[a:b][down] = k1
+                live &= ~down
 
 
-def check_finite(result: RolloutResult) -> None:
-    """Raise :class:`SimulationError` if any rollout of ``result`` diverged."""
-    if result.diverged.any():
-        idx = np.flatnonzero(result.diverged).tolist()
-        raise SimulationError(
-            f"rollouts {idx} diverged (non-finite or exploding state); lower the timestep, "
-            "the gains or the pull"
-        )
+def _clock(t: float, dt: float, n: int) -> NDArray[np.float64]:
+    """The next ``n`` times after ``t`` [s], added up step by step as MuJoCo does (same bits)."""
+    out = np.empty(n)
+    for i in range(n):
+        t += dt
+        out[i] = t
+    return out
+
+
+def _blocks(n: int, group: int, count: int) -> list[tuple[int, int]]:
+    """About ``count`` contiguous row ranges ``(a, b)`` covering ``n`` rows, each of whole
+    groups of ``group`` rows (a candidate's replays stay in one block)."""
+    groups = max(1, n // max(1, group))
+    edges = np.linspace(0, groups, max(1, min(count, groups)) + 1).round().astype(int) * group
+    edges[-1] = n
+    return [(int(a), int(b)) for a, b in itertools.pairwise(edges) if b > a]

@@ -19,8 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from talos_sts.robot.rollout_result import RolloutResult
 from talos_sts.robot.scene import TalosScene
-from talos_sts.robot.sim import RolloutResult
 
 #: A joint counts as "at its limit" at or above this fraction of its URDF effort.
 AT_LIMIT = 0.99

@@ -21,8 +21,9 @@ from talos_sts.robot.kinematics import (
     SOLE_HALF_LENGTH,
     tilt_deg,  # re-exported: verdict.tilt_deg is public
 )
+from talos_sts.robot.rollout_result import RolloutResult
 from talos_sts.robot.scene import TalosScene
-from talos_sts.robot.sim import RolloutResult, Simulator
+from talos_sts.robot.sim import Simulator
 
 
 @dataclass(frozen=True)
