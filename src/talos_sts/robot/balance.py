@@ -55,8 +55,9 @@ demonstration with no pull (ankle 0.5-3 rad/m, 2-12 deg; hip 4-10 rad/m, 15-40 d
 edge lifted 11 cm). They are a first tuning, not an optimum. ``chunk_steps`` = 20 (40 ms at
 the 2 ms timestep) is the update period: 25 Hz, well above the pendulum's ``omega`` ~ 3.3 1/s.
 Measured (a 0.3 s push of 30 N per hand on standing TALOS): 10, 15 and 20 steps move the CoM
-1.1-1.2 cm; 25 steps (20 Hz) lets it ring, 3.6 cm. 10 steps run at 0.77 of the rollout
-ceiling's speed, 20 at about 0.87 (fewer Python round trips).
+1.1-1.2 cm; 25 steps (20 Hz) lets it ring, 3.6 cm. Speed: 20-step chunks run at 0.93 of the
+rollout ceiling since blocks of rollouts run their chunks independently (README, Performance);
+with one barrier across the batch per chunk, 10 steps ran at 0.77 and 20 at 0.77-0.89.
 Gains beyond the ranges of :data:`talos_sts.config.RANGES` are refused; within them, a gain
 that makes TALOS fall or the simulation diverge is a failed verdict (a diverged rollout is
 marked and scored as such), never a crash.
