@@ -114,6 +114,10 @@ def test_optimize_writes_its_files_and_takes_solver_options(tmp_path: Path) -> N
         (["simulate", "--settle", "-1"], "--settle must be >= 0"),
         (["demo", "--set", "problem.m=20"], "drop problem.m"),
         (["demo", "--set", "solver.pop_size=20"], "'talos-sts optimize' only"),
+        (["demo", "--set", "retarget.time_scale=1.0"], "drop retarget.*"),
+        (["retarget", "demo", "--set", "retarget.time_scale=0"], "time_scale"),
+        (["retarget", "demo", "--set", "retarget.timescale=1"], "time_scale"),
+        (["optimize", "--solver", "ga", "--set", "retarget.method=magic"], "choose ik, angles"),
     ],
 )
 def test_bad_values_exit_2_with_a_message_that_says_how_to_fix_them(
@@ -123,6 +127,32 @@ def test_bad_values_exit_2_with_a_message_that_says_how_to_fix_them(
     assert main([*argv, *out]) == 2
     err = capsys.readouterr().err
     assert "error:" in err and message in err
+
+
+def test_the_retarget_section_sets_how_a_recording_becomes_talos_targets(tmp_path: Path) -> None:
+    runs = {}
+    for scale in (1.5, 1.0):  # the default: 1.5 times slower than the human; then the human's
+        out = tmp_path / f"x{scale}"
+        assert (
+            main(["retarget", "demo", "--set", f"retarget.time_scale={scale}", "--out", str(out)])
+            == 0
+        )
+        feas = json.loads((out / "feasibility.json").read_text())
+        targets = np.loadtxt(out / "talos_targets.csv", delimiter=",", skiprows=1)
+        runs[scale] = (feas, targets[-1, 0] - targets[0, 0])
+    assert (
+        runs[1.0][0]["config"]["time_scale"] == 1.0 and runs[1.5][0]["config"]["time_scale"] == 1.5
+    )
+    blend = runs[1.0][0]["config"]["blend_s"]
+    rise = {k: duration - blend for k, (_, duration) in runs.items()}
+    assert rise[1.5] / rise[1.0] == pytest.approx(1.5, rel=0.05)
+    out = tmp_path / "opt"  # optimize retargets its --motion the same way and records how
+    argv = ["optimize", "--motion", "demo", "--solver", "cmaes", "--max-evals", "3"]
+    argv += ["--set", "solver.popsize=2", "--set", "problem.settle_s=0.1"]
+    assert main([*argv, "--set", "retarget.time_scale=1.0", "--out", str(out)]) == 0
+    data = json.loads((out / "result.json").read_text())
+    assert data["retarget"]["time_scale"] == 1.0 and data["retarget"]["method"] == "ik"
+    assert data["motion_s"] == pytest.approx(runs[1.0][1], abs=0.02)
 
 
 def test_a_missing_config_file_is_an_error_not_a_traceback(
@@ -226,7 +256,7 @@ def test_the_help_examples_parse_and_their_settings_are_valid(
     assert len(examples) >= 10
     for example in examples:
         args = build_parser().parse_args(shlex.split(example)[1:])
-        _, problem, _ = command_configs(args, solver_section=args.command == "optimize")
+        _, problem, _, _ = command_configs(args, solver_section=args.command == "optimize")
         from_dict(StandUpConfig, problem)
 
 

@@ -179,3 +179,18 @@ def test_the_sweep_help_examples_plan_valid_cells(capsys: pytest.CaptureFixture[
     examples = [line.strip() for line in text.splitlines() if line.strip()]
     cells = [len(plan_sweep(build_parser().parse_args(shlex.split(e)[1:])).cells) for e in examples]
     assert cells == [3, 8, 3]
+
+
+def test_a_grid_over_the_retargeting_plans_cells_with_their_own_settings_and_keys() -> None:
+    from talos_sts.cli import build_parser
+    from talos_sts.pipeline.sweep_grid import cell_key, plan_sweep
+
+    argv = ["sweep", "--motion", "demo", "--solver", "cmaes", "--max-evals", "8"]
+    argv += ["--grid", "retarget.time_scale=1.0,1.5", "--out", "unused"]
+    cells = plan_sweep(build_parser().parse_args(argv)).cells
+    assert [c.retarget.time_scale for c in cells if c.retarget] == [1.0, 1.5]
+    assert cells[0].key != cells[1].key
+    # the default retargeting keeps the key a sweep made before the retarget section gave it
+    c = cells[1]
+    old = cell_key(c.scene, c.problem, c.solver, c.options, c.seed, c.motion, c.max_evals)
+    assert c.key == old

@@ -32,7 +32,8 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--config",
         type=Path,
-        help="TOML/JSON file with [scene], [problem] (and for optimize [solver]) tables",
+        help="TOML/JSON file with [scene], [problem], [retarget] (and for optimize [solver]) "
+        "tables",
     )
     p.add_argument(
         "--set",
@@ -40,7 +41,8 @@ def _common(p: argparse.ArgumentParser) -> None:
         action="append",
         default=[],
         metavar="SECTION.FIELD=VALUE",
-        help="override one config field, e.g. scene.seat_height=0.32, problem.k.head=2 or "
+        help="override one config field, e.g. scene.seat_height=0.32, problem.k.head=2, "
+        "retarget.time_scale=1.0 (how a recording becomes TALOS's targets: RetargetConfig) or "
         "solver.pop_size=100 (solver options: SLSQPOptions, GAOptions, CMAESOptions)",
     )
     p.add_argument("-v", "--verbose", action="store_true", help="log details to stderr")

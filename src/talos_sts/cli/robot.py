@@ -16,7 +16,7 @@ def cmd_model_info(args: argparse.Namespace) -> int:
 
     if args.export_mjcf:
         io.check_output_dir(args.export_mjcf)
-    scene_cfg, _, _ = command_configs(args)
+    scene_cfg, _, _, _ = command_configs(args)
     info: dict[str, Any] = model_info(scene_cfg, args.export_mjcf)
     if args.json:
         print(json.dumps(info, indent=2))
@@ -54,9 +54,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from talos_sts.robot.torques import summary_line
 
     io.check_output_dir(args.out)
-    scene_cfg, _, _ = command_configs(args)
+    scene_cfg, _, _, retarget = command_configs(args)
     out: Path = args.out
-    sim = simulate(out, scene_cfg, args.trajectory, args.force_csv, args.settle)
+    sim = simulate(out, scene_cfg, args.trajectory, args.force_csv, args.settle, retarget)
     verdict = sim.verdict
     print(
         f"{'stood up' if verdict.stood else 'did not stand up'}: "

@@ -41,9 +41,16 @@ def cmd_retarget(args: argparse.Namespace) -> int:
     from talos_sts.robot.scene_build import build_scene
 
     io.check_output_dir(args.out)
-    scene_cfg, _, _ = command_configs(args)
+    scene_cfg, _, _, retarget = command_configs(args)
     scene = build_scene(scene_cfg)
-    res = retarget_file(args.file, scene, fmt=args.format, markers=args.markers, cycle=args.cycle)
+    res = retarget_file(
+        args.file,
+        scene,
+        fmt=args.format,
+        markers=args.markers,
+        cycle=args.cycle,
+        config=retarget,
+    )
     files = write_retarget(res, scene, args.out)
     print(f"wrote {', '.join(str(f) for f in files)}")
     return 0
@@ -63,7 +70,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
             "code when loaded, so it is never read; this run is not resumable from it: use a new "
             "--out or drop --resume (and delete it)"
         )
-    scene_cfg, cfg, solver_options = optimize_configs(args)
+    scene_cfg, cfg, solver_options, retarget = optimize_configs(args)
     out: Path = args.out
     outcome = run_optimization(
         out,
@@ -71,6 +78,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         cfg,
         args.solver,
         motion=args.motion,
+        retarget=retarget,
         seed=args.seed,
         max_evals=args.max_evals,
         options=solver_options,
@@ -126,13 +134,20 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 def cmd_demo(args: argparse.Namespace) -> int:
     from talos_sts import io
     from talos_sts.pipeline.demo import run_demo
+    from talos_sts.pipeline.retarget import RetargetConfig
 
     io.check_output_dir(args.out)
     if args.real_motion is not None and not args.real_motion.is_file():
         raise ConfigError(f"--real-motion {str(args.real_motion)!r}: no such file")
-    scene_cfg, problem_data, _ = command_configs(args)
+    scene_cfg, problem_data, _, retarget = command_configs(args)
     if "m" in problem_data:
         raise ConfigError("demo runs m = 6 and m = 20 itself; drop problem.m (use optimize)")
+    if retarget != RetargetConfig():
+        raise ConfigError(
+            "demo retargets its recordings with the default retarget section; drop retarget.* "
+            "here and use 'talos-sts optimize --motion FILE --set retarget.FIELD=V' (or a sweep "
+            "with --grid retarget.FIELD=...) to try other settings"
+        )
 
     def progress(msg: str) -> None:
         print(msg, file=sys.stderr, flush=True)

@@ -279,10 +279,13 @@ def retarget_file(
     return res
 
 
-def demo_trajectory(scene: TalosScene) -> tuple[JointTrajectory, JointAngles]:
-    """The bundled demonstration retargeted onto ``scene``: (TALOS targets, human angles). The
-    one way the demonstration is loaded (CLI ``--motion demo``, the demo, the benchmark)."""
-    res = retarget_file("demo", scene)
+def demo_trajectory(
+    scene: TalosScene, config: RetargetConfig | None = None
+) -> tuple[JointTrajectory, JointAngles]:
+    """The bundled demonstration retargeted onto ``scene`` (with ``config``, default
+    ``RetargetConfig()``): (TALOS targets, human angles). The one way the demonstration is
+    loaded (CLI ``--motion demo``, the demo, the benchmark)."""
+    res = retarget_file("demo", scene, config=config)
     return res.trajectory, res.human
 
 

@@ -24,7 +24,7 @@ import platform
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -49,6 +49,9 @@ from talos_sts.robot.torques import (
 )
 from talos_sts.robot.verdict import StandVerdict, judge
 
+if TYPE_CHECKING:
+    from talos_sts.pipeline.retarget import RetargetConfig
+
 log = logging.getLogger(__name__)
 
 
@@ -63,6 +66,8 @@ class RunOutcome:
     incomplete: list[str] = field(default_factory=list)  # what is missing and why ([]: nothing)
     error: Exception | None = None  # a later step's error, raised again once the files exist
     stopped: bool = False  # Ctrl-C during the steps after the solver
+    # how a recording became the targets (RetargetConfig's fields; None: not retargeted here)
+    retarget: dict[str, Any] | None = None
 
     @property
     def interrupted(self) -> bool:
@@ -193,6 +198,7 @@ def run_optimization(
     solver: str,
     *,
     motion: str = "demo",
+    retarget: RetargetConfig | None = None,
     seed: int = 0,
     max_evals: int | None = None,
     options: dict[str, Any] | None = None,
@@ -203,18 +209,20 @@ def run_optimization(
     note: Callable[[str], None] | None = None,
 ) -> RunOutcome:
     """``talos-sts optimize`` after its arguments are parsed: build the scene and the motion's
-    targets, solve (checkpointing GA and CMA-ES runs to ``out/checkpoint.npz``), judge the best
-    pull and write the run's files to ``out`` (see :func:`write_run`). ``nthread``: rollout
+    targets (a recording retargeted with ``retarget``, default ``RetargetConfig()``), solve
+    (checkpointing GA and CMA-ES runs to ``out/checkpoint.npz``), judge the best pull and write
+    the run's files to ``out`` (see :func:`write_run`). ``nthread``: rollout
     threads (default all cores); ``note``: where the progress messages go (default nowhere).
     ``talos-sts sweep`` runs every cell through this same function."""
-    from talos_sts.pipeline.settings import CHECKPOINT_FILE, load_motion_trajectory
+    from talos_sts.pipeline.retarget import RetargetConfig
+    from talos_sts.pipeline.settings import CHECKPOINT_FILE, is_recording, load_motion_trajectory
     from talos_sts.problem.trajectory import read_force_csv
     from talos_sts.robot.scene_build import build_scene
 
     say = note or (lambda _msg: None)
     initial = read_force_csv(initial_force) if initial_force else None
     scene = build_scene(scene_config)
-    traj = load_motion_trajectory(motion, scene)
+    traj = load_motion_trajectory(motion, scene, retarget)
     sim = Simulator(scene, nthread=nthread) if nthread else None
     problem = StandUpProblem(scene, traj, config, sim=sim)
     if initial is not None:
@@ -244,6 +252,8 @@ def run_optimization(
         problem=problem,
     )
     say("")
+    if is_recording(motion):
+        outcome.retarget = asdict(retarget or RetargetConfig())
     write_run(outcome, out)
     return outcome
 
@@ -292,6 +302,7 @@ def result_dict(outcome: RunOutcome) -> dict[str, Any]:
         },
         "K": asdict(p.config.k),
         "scene": asdict(p.scene.config),
+        "retarget": outcome.retarget,
         "versions": versions(),
         "problem": {k: v for k, v in asdict(p.config).items() if k != "k"},
         "robust_design": p.config.robust_design(),

@@ -16,11 +16,12 @@ from talos_sts.config import from_dict, load_sections, merge, parse_overrides
 from talos_sts.errors import ConfigError
 
 if TYPE_CHECKING:  # imported where used: they load MuJoCo
+    from talos_sts.pipeline.retarget import RetargetConfig
     from talos_sts.problem.standup import StandUpConfig
     from talos_sts.problem.trajectory import JointTrajectory
     from talos_sts.robot.scene import SceneConfig, TalosScene
 
-SECTIONS = ("scene", "problem", "solver")
+SECTIONS = ("scene", "problem", "solver", "retarget")
 #: The GA/CMA-ES checkpoint in OUT (data only); LEGACY_CHECKPOINT_FILE, a pickle, is never read.
 CHECKPOINT_FILE = "checkpoint.npz"
 LEGACY_CHECKPOINT_FILE = "checkpoint.pkl"
@@ -28,9 +29,11 @@ LEGACY_CHECKPOINT_FILE = "checkpoint.pkl"
 
 def command_configs(
     args: argparse.Namespace, solver_section: bool = False
-) -> tuple[SceneConfig, dict[str, Any], dict[str, Any]]:
-    """The scene config, the problem's fields and the solver's options, from the config file
-    with the ``--set`` overrides merged in."""
+) -> tuple[SceneConfig, dict[str, Any], dict[str, Any], RetargetConfig]:
+    """The scene config, the problem's fields, the solver's options and the retargeting config
+    (how a recording becomes TALOS's targets), from the config file with the ``--set``
+    overrides merged in."""
+    from talos_sts.pipeline.retarget import RetargetConfig
     from talos_sts.robot.scene import SceneConfig
 
     data: dict[str, Any] = {}
@@ -49,11 +52,15 @@ def command_configs(
             "'talos-sts optimize' only"
         )
     scene = from_dict(SceneConfig, data.get("scene", {}))
-    return scene, dict(data.get("problem", {})), dict(data.get("solver", {}))
+    retarget = from_dict(RetargetConfig, data.get("retarget", {}))
+    return scene, dict(data.get("problem", {})), dict(data.get("solver", {})), retarget
 
 
-def load_motion_trajectory(spec: str, scene: TalosScene) -> JointTrajectory:
-    """'builtin', 'demo', a TALOS joint-target CSV, or a human motion file -> targets.
+def load_motion_trajectory(
+    spec: str, scene: TalosScene, retarget: RetargetConfig | None = None
+) -> JointTrajectory:
+    """'builtin', 'demo', a TALOS joint-target CSV, or a human motion file -> targets; a
+    recording (the demo's too) is retargeted with ``retarget`` (default ``RetargetConfig()``).
 
     'demo' is :func:`.retarget.demo_trajectory`, the loader the demo and the benchmark
     use too."""
@@ -61,31 +68,37 @@ def load_motion_trajectory(spec: str, scene: TalosScene) -> JointTrajectory:
 
     if spec == "builtin":
         return builtin_standup(scene)
+    if not is_recording(spec):
+        return read_trajectory_csv(Path(spec))
+    from talos_sts.pipeline.retarget import demo_trajectory, retarget_file
+
     if spec == "demo":
-        from talos_sts.pipeline.retarget import demo_trajectory
+        return demo_trajectory(scene, retarget)[0]
+    return retarget_file(spec, scene, config=retarget).trajectory
 
-        return demo_trajectory(scene)[0]
+
+def is_recording(spec: str) -> bool:
+    """Whether a ``--motion`` is a human recording (retargeted; 'demo' too), not 'builtin' or a
+    CSV of TALOS joint targets (replayed as they are)."""
+    if spec == "builtin":
+        return False
     path = Path(spec)
-    if path.suffix.lower() == ".csv":
-        header = path.read_text().split("\n", 1)[0] if path.exists() else ""
-        if "leg_left_4_joint" in header:
-            return read_trajectory_csv(path)
-    from talos_sts.pipeline.retarget import retarget_file
-
-    return retarget_file(spec, scene).trajectory
+    if path.suffix.lower() == ".csv" and path.exists():
+        return "leg_left_4_joint" not in path.read_text().split("\n", 1)[0]
+    return True
 
 
 def optimize_configs(
     args: argparse.Namespace,
-) -> tuple[SceneConfig, StandUpConfig, dict[str, Any]]:
-    """The scene, problem and solver settings of an ``optimize`` (or ``sweep``) command line,
-    every value checked before any scene is built."""
+) -> tuple[SceneConfig, StandUpConfig, dict[str, Any], RetargetConfig]:
+    """The scene, problem, solver and retargeting settings of an ``optimize`` (or ``sweep``)
+    command line, every value checked before any scene is built."""
     from talos_sts.optimize import SOLVERS, get_solver
     from talos_sts.problem.standup import StandUpConfig
 
     if args.solver not in SOLVERS:  # exact names here; get_solver also takes other cases
         raise ConfigError(f"unknown solver {args.solver!r}; choose {', '.join(SOLVERS)}")
-    scene_cfg, problem_data, solver_options = command_configs(args, solver_section=True)
+    scene_cfg, problem_data, solver_options, retarget = command_configs(args, solver_section=True)
     # A value given both as an option and as a problem field must agree (no silent precedence).
     for option, field, value in (
         ("--rbf", "m", args.rbf),
@@ -107,4 +120,4 @@ def optimize_configs(
     if args.max_evals is not None and args.max_evals < 1:
         raise ConfigError(f"--max-evals must be an integer >= 1; got {args.max_evals}")
     get_solver(args.solver).Options.from_mapping(solver_options)
-    return scene_cfg, cfg, solver_options
+    return scene_cfg, cfg, solver_options, retarget

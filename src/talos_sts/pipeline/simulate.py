@@ -16,6 +16,7 @@ from talos_sts.config import check_rollout_steps
 from talos_sts.errors import ConfigError
 
 if TYPE_CHECKING:
+    from talos_sts.pipeline.retarget import RetargetConfig
     from talos_sts.robot.helper import PullSummary
     from talos_sts.robot.scene import SceneConfig
     from talos_sts.robot.torques import JointTorqueUsage
@@ -63,9 +64,11 @@ def simulate(
     trajectory: str,
     force_csv: Path | None = None,
     settle: float = 1.0,
+    retarget: RetargetConfig | None = None,
 ) -> SimulateOutcome:
     """One rollout of ``trajectory`` (see :func:`.settings.load_motion_trajectory`) with the pull
-    of ``force_csv`` (none if not given), then ``settle`` seconds more; writes
+    of ``force_csv`` (none if not given), then ``settle`` seconds more (a recording retargeted
+    with ``retarget``, default ``RetargetConfig()``); writes
     :data:`SIMULATE_FILES` into ``out`` as one set."""
     import numpy as np
 
@@ -80,7 +83,7 @@ def simulate(
 
     check_settle(settle)
     scene = build_scene(scene_cfg)
-    traj = load_motion_trajectory(trajectory, scene)
+    traj = load_motion_trajectory(trajectory, scene, retarget)
     force = read_force_csv(force_csv) if force_csv else ForceProfile.zero()
     dt = scene.model.opt.timestep
     n = check_rollout_steps(traj.duration, settle, dt)

@@ -12,12 +12,15 @@ import json
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from talos_sts.config import load_sections
 from talos_sts.errors import ConfigError
 from talos_sts.problem.standup import StandUpConfig
 from talos_sts.robot.scene import SceneConfig
+
+if TYPE_CHECKING:
+    from talos_sts.pipeline.retarget import RetargetConfig
 
 SEAT_FIELD = "scene.seat_height"
 
@@ -104,6 +107,7 @@ class Cell:
     options: dict[str, Any]  # the solver's options as given (the key uses them with defaults)
     key: str
     motion_file: bytes | None = None  # the motion file's content, for nodes that lack the file
+    retarget: RetargetConfig | None = None  # how a recording becomes targets (None: default)
 
     @property
     def run_dir(self) -> str:
@@ -141,9 +145,13 @@ def cell_key(
     seed: int,
     motion: str,
     max_evals: int | None,
+    retarget: RetargetConfig | None = None,
 ) -> str:
-    """SHA-256 of everything that decides a cell's result (solver options with defaults)."""
+    """SHA-256 of everything that decides a cell's result (solver options with defaults). The
+    retargeting settings count where they are not the defaults (the keys of sweeps made before
+    the retarget section stay as they were: their cells are reused)."""
     from talos_sts.optimize import get_solver
+    from talos_sts.pipeline.retarget import RetargetConfig
 
     payload = {
         "scene": dataclasses.asdict(scene),
@@ -155,6 +163,8 @@ def cell_key(
         "motion": motion,
         "motion_sha256": _file_digest(motion),
     }
+    if retarget is not None and retarget != RetargetConfig():
+        payload["retarget"] = dataclasses.asdict(retarget)
     text = json.dumps(payload, sort_keys=True, default=repr)
     return hashlib.sha256(text.encode()).hexdigest()
 
@@ -182,13 +192,15 @@ def plan_sweep(args: argparse.Namespace) -> SweepPlan:
         cell_args = copy.copy(args)
         cell_args.overrides = [*args.overrides, *(f"{k}={v}" for k, v in values.items())]
         try:
-            scene, problem, options = optimize_configs(cell_args)
+            scene, problem, options, retarget = optimize_configs(cell_args)
             get_solver(args.solver)(options)  # unknown or ill-typed solver options
         except ConfigError as exc:
             where = ", ".join(f"{k}={v}" for k, v in values.items())
             raise ConfigError(f"{exc}{f' (grid cell {where})' if where else ''}") from None
         for seed in seeds:
-            key = cell_key(scene, problem, args.solver, options, seed, args.motion, args.max_evals)
+            key = cell_key(
+                scene, problem, args.solver, options, seed, args.motion, args.max_evals, retarget
+            )
             twin = next((c for c in cells if c.key == key), None)
             if twin is not None:  # two tasks would write one run folder at once
                 raise ConfigError(
@@ -208,6 +220,7 @@ def plan_sweep(args: argparse.Namespace) -> SweepPlan:
                     options,
                     key,
                     motion_file,
+                    retarget,
                 )
             )
     settings = {

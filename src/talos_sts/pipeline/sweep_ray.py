@@ -146,6 +146,7 @@ def run_cell(cell: Cell, out_dir: str, token: str) -> dict[str, Any]:
             cell.problem,
             cell.solver,
             motion=motion,
+            retarget=cell.retarget,
             seed=cell.seed,
             max_evals=cell.max_evals,
             options=cell.options,
