@@ -74,6 +74,40 @@ def test_seated_pose_rests_on_the_seat_with_feet_on_the_floor(any_scene):
     assert any_scene.seated_head_height < any_scene.standing_head_height - 0.3
 
 
+def _hold_seated(sc, seconds=0.5):
+    steps = round(seconds / sc.model.opt.timestep)
+    with Simulator(sc) as sim:
+        r = sim.rollout(np.tile(sc.targets_of(sc.seated_qpos), (steps, 1)), np.zeros((steps, 2)))
+    return sc.sensor(r.sensordata[0], "base_pos"), sc.sensor(r.sensordata[0], "seat_touch")[:, 0]
+
+
+@pytest.mark.parametrize("height", [0.30, 0.33, 0.40])
+def test_on_any_seat_the_thighs_start_on_the_seat_top_with_the_feet_flat(height, caplog):
+    from talos_sts.robot.poses import SEAT_GIVE_M
+
+    sc = build_scene(SceneConfig(seat_height=height))
+    m, d = sc.model, mujoco.MjData(sc.model)
+    d.qpos[:] = sc.seated_qpos
+    mujoco.mj_forward(m, d)
+    thighs = [m.geom(f"thigh_{s}_col").id for s in ("left", "right")]
+    gap = min(mujoco.mj_geomDistance(m, d, m.geom("seat").id, g, 0.5, None) for g in thighs)
+    assert -SEAT_GIVE_M - 1e-6 <= gap <= 1e-4  # touching, at most the seat's give inside
+    for side in ("left", "right"):
+        assert d.site(f"sole_{side}").xpos[2] == pytest.approx(0.0, abs=1e-6)
+    # above the knees' reach TALOS cannot stay seated, and the build says so
+    assert ("above TALOS's knees" in caplog.text) == (height > 0.36)
+
+
+@pytest.mark.parametrize("height", [0.30, 0.33])
+def test_on_a_seat_up_to_the_knees_talos_sits_as_still_as_on_the_default_one(scene, height):
+    base0, seat0 = _hold_seated(scene)
+    base, seat = _hold_seated(build_scene(SceneConfig(seat_height=height)))
+    moved0, moved = (np.abs(b - b[0]).max() for b in (base0, base))
+    assert moved < moved0 + 0.002  # the default seat: 6.7 mm of settling
+    assert seat[-1] == pytest.approx(seat0[-1], rel=0.05)  # the seat carries TALOS, not its feet
+    assert seat.max() < 1.5 * seat[-1]  # no kick off the seat at the start
+
+
 @pytest.mark.parametrize("pose", ["seated", "standing"])
 def test_both_robots_hold_seated_and_standing_for_two_seconds_with_no_pull(any_scene, pose):
     qpos = any_scene.seated_qpos if pose == "seated" else any_scene.standing_qpos

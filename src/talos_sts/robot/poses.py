@@ -3,6 +3,7 @@ joint targets, with the ankle offset that keeps the standing centre of mass over
 
 from __future__ import annotations
 
+import logging
 import math
 
 import mujoco
@@ -13,7 +14,17 @@ from talos_sts.robot.kinematics import (
 )
 from talos_sts.robot.scene import SceneConfig
 
-THIGH_RADIUS = 0.07  # [m] of the thigh capsules that rest on the seat
+log = logging.getLogger(__name__)
+
+THIGH_RADIUS = 0.07  # [m] of the thigh capsules: the first guess of the hip's height over the seat
+#: [m] the seat on which the shanks tilt ``SceneConfig.shank_tilt_deg`` (the default seat).
+TILT_SEAT_M = 0.36
+#: [deg] the most the shanks tilt back on a low seat (the ankle pitch goes to 72.8 deg).
+MAX_SHANK_TILT_DEG = 40.0
+#: [m] how far the thighs may start inside the seat (MuJoCo's soft contact gives; the
+#: servos absorb it): on the default seat they start 5.9 mm in and settle in 20 ms with the
+#: base still (z 0.7011 -> 0.7009 m, seat force 1159 -> 930 N).
+SEAT_GIVE_M = 0.006
 
 
 def segment_lengths(model: mujoco.MjModel) -> dict[str, float]:
@@ -34,17 +45,42 @@ def segment_lengths(model: mujoco.MjModel) -> dict[str, float]:
     }
 
 
-def seated_joint_targets(config: SceneConfig, legs: dict[str, float]) -> dict[str, float]:
+def shank_tilt(config: SceneConfig, legs: dict[str, float]) -> float:
+    """The seated shanks' tilt back [rad]: ``shank_tilt_deg`` on the default seat
+    (:data:`TILT_SEAT_M`); on another seat the feet move (back on a lower seat, forward on a
+    higher one) so that the knees stand as far above the seat as there, and the thighs lie on the
+    seat as flat, as a person places the feet to rise. Bounded by the shank standing upright
+    (a seat too high for the knees: the thighs then slope down) and by
+    :data:`MAX_SHANK_TILT_DEG`.
+
+    Why: with the tilt fixed the knees cannot follow the seat, so the thighs slope, rest on one
+    end of the seat only, and TALOS slid off it within 0.5 s of holding its seated pose (4.4 cm
+    on a 0.33 m seat, 4.6 cm on a 0.39 m one; measured).
+    """
+    beta = math.radians(config.shank_tilt_deg)
+    rise = config.seat_height - TILT_SEAT_M
+    if rise == 0.0:  # the default seat: exactly the configured tilt
+        return beta
+    c = min(1.0, math.cos(beta) + rise / legs["shank"])
+    tilt = min(math.acos(c), math.radians(MAX_SHANK_TILT_DEG))
+    return math.copysign(tilt, beta) if beta else tilt
+
+
+def seated_joint_targets(
+    config: SceneConfig, legs: dict[str, float], hip_height_m: float | None = None
+) -> dict[str, float]:
     """Joint angles [rad] of the seated pose for a seat ``config.seat_height`` high.
 
-    The thigh slope follows from the seat: hip height = seat + thigh radius, knee height =
-    ankle-to-sole + shank cos(tilt); the feet are flat and ``shank_tilt_deg`` behind the knee.
+    The thigh slope follows from the hip's height over the floor, ``hip_height_m`` (default:
+    seat + thigh radius; :func:`seat_placement` finds where the thighs really rest), and the
+    knee's, ankle-to-sole + shank cos(tilt); the feet are flat and :func:`shank_tilt` behind the
+    knee.
     """
     from talos_sts.robot.sagittal import talos_targets_from_sagittal
 
-    beta = math.radians(config.shank_tilt_deg)
+    beta = shank_tilt(config, legs)
     knee_h = legs["ankle_to_sole"] + legs["shank"] * math.cos(beta)
-    hip_h = config.seat_height + THIGH_RADIUS
+    hip_h = config.seat_height + THIGH_RADIUS if hip_height_m is None else hip_height_m
     s = (knee_h - hip_h) / legs["thigh"]
     if abs(s) > 0.9:
         raise ConfigError(
@@ -102,3 +138,89 @@ def balanced_ankle_offset(
         a, b, fa = b, b - fb * (b - a) / (fb - fa), fb
         fb = com_ahead(b)
     return b
+
+
+def seat_placement(
+    model: mujoco.MjModel,
+    config: SceneConfig,
+    legs: dict[str, float],
+    targets: dict[str, float],
+) -> tuple[float, float]:
+    """Where TALOS sits: (hip height [m], the chair's front edge x [m], feet-fixed frame), so
+    that its thighs (or pelvis) rest on the seat top with the feet flat on the floor;
+    ``targets``: the other joints' angles [rad].
+
+    First guess: the hip at seat + thigh radius, the front edge ``seat_front_behind_knee``
+    behind the knees. Up to :data:`SEAT_GIVE_M` inside the seat, the guess stands (the default
+    seat's); above it (a low seat, thighs sloping up), the hip is lowered until the thighs
+    touch it; deeper inside (a seat above the knees' reach, thighs sloping down), the chair
+    moves back until they touch its front edge, and a warning says that TALOS then cannot stay
+    seated (the seat carries it behind its centre of mass). Measured with the guess alone: the
+    thighs started 2.7 cm inside a 0.39 m seat (TALOS was thrown off it and fell, with any pull or
+    none) and 3.4 mm above a 0.33 m one. Each by Brent's method on MuJoCo's signed distance
+    (``mj_geomDistance``) between the seat and the leg and pelvis geoms. Moves the chair of
+    ``model`` (a model to be compiled again).
+    """
+    from scipy.optimize import brentq
+
+    from talos_sts.robot.kinematics import feet_fixed_qpos
+
+    d = mujoco.MjData(model)
+    seat = model.geom("seat").id
+    chair = model.body("chair").id
+    knees = [model.body(f"leg_{s}_4_link").id for s in ("left", "right")]
+    root = model.body("base_link").id
+
+    def lower_body(g: int) -> bool:
+        b = int(model.geom_bodyid[g])
+        return b == root or model.body(b).name.startswith("leg_")
+
+    near = [
+        g
+        for g in range(model.ngeom)
+        if model.body_rootid[model.geom_bodyid[g]] == root
+        and lower_body(g)
+        and (
+            model.geom_contype[g] & model.geom_conaffinity[seat]
+            or model.geom_conaffinity[g] & model.geom_contype[seat]
+        )
+    ]
+
+    def pose(hip_h: float) -> float:
+        """Seat TALOS with its hip ``hip_h`` high; the knees' x [m]."""
+        legs_pose = seated_joint_targets(config, legs, hip_h)
+        d.qpos[:] = feet_fixed_qpos(model, {**targets, **legs_pose}, d)
+        mujoco.mj_kinematics(model, d)
+        return sum(float(d.xpos[k][0]) for k in knees) / len(knees)
+
+    def clearance(front_x: float) -> float:
+        model.body_pos[chair, 0] = front_x - config.seat_depth / 2
+        mujoco.mj_kinematics(model, d)
+        return min(mujoco.mj_geomDistance(model, d, seat, g, 0.5, None) for g in near)
+
+    guess = config.seat_height + THIGH_RADIUS
+    front = pose(guess) - config.seat_front_behind_knee
+    gap = clearance(front)
+    try:
+        if gap > 0.0:  # over a low seat: lower the hip onto it
+            hip = brentq(lambda h: (pose(h), clearance(front))[1], guess - 0.06, guess, xtol=1e-6)
+            return float(hip), front
+        if gap < -SEAT_GIVE_M:  # a seat above the knees' reach: thighs slope down to them
+            pose(guess)  # the chair moves back until its front edge is under their descent
+            edge = float(brentq(clearance, front - 0.3, front, xtol=1e-6))
+            log.warning(
+                "seat_height %.3f m is above TALOS's knees (shanks upright): its thighs slope "
+                "down to them and rest on the seat %.2f m behind the knees, behind its centre of "
+                "mass, so TALOS leans onto its feet from the start (on 0.38-0.40 m seats its "
+                "base slid 7-9 cm forward in 0.5 s of holding the seated pose); results there "
+                "are of a robot already leaving the seat",
+                config.seat_height,
+                front + config.seat_front_behind_knee - edge,
+            )
+            return guess, edge
+    except (ValueError, ConfigError) as exc:
+        raise ConfigError(
+            f"seat_height {config.seat_height} m: TALOS's thighs cannot rest on the seat with "
+            f"its feet flat on the floor ({exc}); choose 0.25..0.5 m"
+        ) from None
+    return guess, front

@@ -20,6 +20,7 @@ from talos_sts.robot.kinematics import (
 )
 from talos_sts.robot.poses import (
     balanced_ankle_offset,
+    seat_placement,
     seated_joint_targets,
     segment_lengths,
     standing_joint_targets,
@@ -193,6 +194,9 @@ def build_scene(config: SceneConfig | None = None) -> TalosScene:
     model = spec.compile()
     legs = segment_lengths(model)
     seated_targets = seated_joint_targets(config, legs)
+    # The thighs rest on the seat top (feet flat on the floor), whatever the seat's height.
+    hip_h, seat_front_x = seat_placement(model, config, legs, seated_targets)
+    seated_targets = seated_joint_targets(config, legs, hip_h)
     ankle_offset = balanced_ankle_offset(model, config)
     standing_targets = standing_joint_targets(config, ankle_offset)
     if config.pull_direction == "helper":
@@ -209,14 +213,10 @@ def build_scene(config: SceneConfig | None = None) -> TalosScene:
     seated = feet_fixed_qpos(model, seated_targets)
     standing = feet_fixed_qpos(model, standing_targets)
 
-    # The chair goes under the seated pelvis: seat top at seat_height, front edge behind the knee.
-    d = mujoco.MjData(model)
-    d.qpos[:] = seated
-    mujoco.mj_forward(model, d)
-    knee_x = float(np.mean([d.xpos[model.body(f"leg_{s}_4_link").id][0] for s in SIDES]))
-    front = knee_x - config.seat_front_behind_knee
+    # The chair goes under the seated thighs: seat top at seat_height, its front edge behind the
+    # knees (or under the thighs' descent on a seat too high for the knees: seat_placement).
     seat = spec.body("chair")
-    seat.pos = [front - config.seat_depth / 2, 0.0, 0.0]
+    seat.pos = [seat_front_x - config.seat_depth / 2, 0.0, 0.0]
     model = spec.compile()
 
     scene = TalosScene(config, spec, model, joint_names, seated, standing, ankle_offset)
