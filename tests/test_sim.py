@@ -110,3 +110,46 @@ def test_sparse_jacobians_chosen_for_speed_simulate_the_same_stand_up_as_dense(s
         ref = dense.rollout(targets, force)
     got = sim.rollout(targets, force)
     np.testing.assert_allclose(got.qpos, ref.qpos, rtol=0, atol=1e-8)
+
+
+def test_the_chunk_loops_blocks_cover_the_rows_in_whole_candidates():
+    from talos_sts.robot.sim import _blocks
+
+    assert _blocks(0, 1, 8) == []
+    assert _blocks(1, 1, 8) == [(0, 1)]
+    assert _blocks(3, 5, 8) == [(0, 3)]  # fewer rows than a group: one block
+    for n, group, count in ((10, 2, 4), (12, 3, 8), (64, 1, 8), (7, 1, 2)):
+        blocks = _blocks(n, group, count)
+        assert [r for a, b in blocks for r in range(a, b)] == list(range(n))
+        assert all(a % group == 0 and (b % group == 0 or b == n) for a, b in blocks)
+        assert len(blocks) == min(count, n // group)
+
+
+def test_balanced_rollouts_with_an_early_stop_are_the_same_on_any_thread_count(scene):
+    from talos_sts.robot.early_stop import EarlyStop
+    from talos_sts.robot.worlds import perturbed_model
+
+    assert scene.config.balance.on
+    steps, n = 120, 6
+    targets = np.tile(scene.targets_of(scene.standing_qpos), (steps, 1))
+    force = np.stack([np.full((steps, 2), 30.0 * i) for i in range(n)])
+    models = [perturbed_model(scene.model, friction_scale=1.0 + 0.1 * (i % 2)) for i in range(n)]
+
+    def check(series, live, rows):  # drops the second candidate (rows 2, 3) after 40 steps
+        out = np.zeros_like(live)
+        if series.steps >= 40 and rows.start <= 2 < rows.stop:
+            out[2 - rows.start : 4 - rows.start] = True
+        return out & live
+
+    stop = EarlyStop(head_z_min=-np.inf, falls=False, check=check, group=2, chunk_steps=20)
+    runs = []
+    for threads in (1, 3):
+        with Simulator(scene, nthread=threads) as s:
+            x0 = s.initial_state(scene.standing_qpos)
+            runs.append(s.rollout(targets, force, x0, early_stop=stop, models=models))
+    one, three = runs
+    for name in ("sensordata", "qpos", "qvel", "ctrl", "diverged", "stopped_at"):
+        np.testing.assert_array_equal(getattr(one, name), getattr(three, name), err_msg=name)
+    assert one.stopped_at is not None and one.stopped_at.tolist() == [120, 120, 40, 40, 120, 120]
+    held = np.flatnonzero(one.stopped_at < steps)
+    assert np.array_equal(three.qpos[held, -1], three.qpos[held, 40])  # held since the stop

@@ -148,8 +148,9 @@ def cell_key(
     retarget: RetargetConfig | None = None,
 ) -> str:
     """SHA-256 of everything that decides a cell's result (solver options with defaults). The
-    retargeting settings count where they are not the defaults (the keys of sweeps made before
-    the retarget section stay as they were: their cells are reused)."""
+    retargeting settings count where a recording is retargeted and they are not the defaults,
+    so the keys of sweeps made before the retarget section stay as they were (their cells are
+    reused). A change of a ``RetargetConfig`` default must therefore change this key too."""
     from talos_sts.optimize import get_solver
     from talos_sts.pipeline.retarget import RetargetConfig
 
@@ -163,7 +164,9 @@ def cell_key(
         "motion": motion,
         "motion_sha256": _file_digest(motion),
     }
-    if retarget is not None and retarget != RetargetConfig():
+    from talos_sts.pipeline.settings import is_recording
+
+    if retarget is not None and retarget != RetargetConfig() and is_recording(motion):
         payload["retarget"] = dataclasses.asdict(retarget)
     text = json.dumps(payload, sort_keys=True, default=repr)
     return hashlib.sha256(text.encode()).hexdigest()

@@ -88,6 +88,8 @@ class CostBound:
         """Of the batch's rows ``rows`` (whole candidates; default: all), the live ones (B,) to
         drop: all replays of a candidate whose bound is passed."""
         a, b, _ = rows.indices(self.stopped_at.size)
+        if a % self.replays or b % self.replays:
+            raise ValueError(f"rows {a}:{b} split a candidate's {self.replays} replays")
         bound = self.bound[a // self.replays : b // self.replays]
         finite = np.isfinite(bound)
         if not (finite & live.reshape(-1, self.replays).any(axis=1)).any():

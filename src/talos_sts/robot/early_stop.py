@@ -54,8 +54,8 @@ class Series:
     not copies: read them, keep nothing). Rows of rollouts already dropped hold their last values.
 
     ``sensordata`` (N, steps, nsensordata); ``qpos`` (N, steps, nq); ``qvel`` (N, steps, nv);
-    ``ctrl`` (N, steps, nu) as applied: the attributes of a :class:`.sim.RolloutResult`'s that a
-    cost reads, over the steps simulated so far.
+    ``ctrl`` (N, steps, nu) as applied: the attributes of a
+    :class:`.rollout_result.RolloutResult`'s that a cost reads, over the steps simulated so far.
     """
 
     sensordata: NDArray[np.float64]

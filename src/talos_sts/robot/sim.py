@@ -54,7 +54,9 @@ from numpy.typing import NDArray
 from talos_sts.errors import ConfigError, TrajectoryError
 from talos_sts.process import route_mujoco_warnings
 from talos_sts.robot.balance import BalanceController, planned_com_x
-from talos_sts.robot.rollout_result import RolloutResult, finite_state
+
+# RolloutResult and check_finite moved to .rollout_result; still importable from here.
+from talos_sts.robot.rollout_result import RolloutResult, check_finite, finite_state  # noqa: F401
 from talos_sts.robot.scene import TalosScene
 
 if TYPE_CHECKING:
@@ -98,7 +100,7 @@ class Simulator:
         balance = scene.config.balance
         self.balance = BalanceController.of(scene, balance) if balance.on else None
         self._ref_cache: tuple[bytes, NDArray[np.float64]] | None = None
-        # Open-loop chunks of an early stop: one rollout per call, a worker thread per core.
+        # The chunk loop's blocks of rollouts: a worker thread per core, each its own rollout.
         self._local = threading.local()
         self._workers: ThreadPoolExecutor | None = None
 
@@ -278,7 +280,8 @@ class Simulator:
         # replays), so blocks of rows run their chunks independently, a worker thread per core
         # taking the next block: no barrier between chunks (a per-chunk barrier over the whole
         # batch cost 5-15 % of the wall time, measured), and the GIL is released in C.
-        group = 1 if early_stop is None else early_stop.group
+        # A caller's check sees whole candidates (groups); the fall test alone, single rows.
+        group = early_stop.group if early_stop is not None and early_stop.check else 1
         blocks = _blocks(n, group, 1 if self.nthread == 1 else 4 * self.nthread)
         if len(blocks) == 1:
             loop.run(*blocks[0])
@@ -463,10 +466,9 @@ class _ChunkLoop:
                 x0[rows] = st[:, -1]
             if held.size:  # dropped: hold the last state, sensors and controls; time runs on
                 state[held, k0:k1] = x0[held, None]
-                state[held, k0:k1, 0] = (
-                    state[rows[0], k0:k1, 0]
-                    if rows.size
-                    else _clock(state[held[0], k0 - 1, 0], sim.model.opt.timestep, k1 - k0)
+                # each its own clock (never a live row's, which MuJoCo may reset if it diverges)
+                state[held, k0:k1, 0] = _clock(
+                    state[held, k0 - 1, 0], sim.model.opt.timestep, k1 - k0
                 )
                 sens[held, k0:k1] = sens[held, k0 - 1, None]
                 applied[held, k0:k1] = applied[held, k0 - 1, None]
@@ -476,12 +478,13 @@ class _ChunkLoop:
                 live &= ~down
 
 
-def _clock(t: float, dt: float, n: int) -> NDArray[np.float64]:
-    """The next ``n`` times after ``t`` [s], added up step by step as MuJoCo does (same bits)."""
-    out = np.empty(n)
+def _clock(t: NDArray[np.float64], dt: float, n: int) -> NDArray[np.float64]:
+    """The next ``n`` times (k, n) after times ``t`` (k,) [s], added up step by step as MuJoCo
+    adds its timestep (the same bits as a rollout that ran on)."""
+    out = np.empty((t.size, n))
     for i in range(n):
-        t += dt
-        out[i] = t
+        t = t + dt
+        out[:, i] = t
     return out
 
 
