@@ -153,3 +153,26 @@ def test_balanced_rollouts_with_an_early_stop_are_the_same_on_any_thread_count(s
     assert one.stopped_at is not None and one.stopped_at.tolist() == [120, 120, 40, 40, 120, 120]
     held = np.flatnonzero(one.stopped_at < steps)
     assert np.array_equal(three.qpos[held, -1], three.qpos[held, 40])  # held since the stop
+
+
+def test_an_error_in_one_block_stops_the_others_at_their_next_chunk(scene):
+    import threading
+
+    from talos_sts.robot.early_stop import EarlyStop
+
+    steps, n = 400, 8  # 20 chunks of 20 steps, a block per rollout
+    targets = np.tile(scene.targets_of(scene.seated_qpos), (steps, 1))
+    calls, lock = [], threading.Lock()
+
+    def check(series, live, rows):
+        with lock:
+            calls.append(rows.start)
+        if rows.start == 0:
+            raise RuntimeError("a broken check")
+        return np.zeros_like(live)
+
+    stop = EarlyStop(head_z_min=-np.inf, falls=False, check=check)
+    with Simulator(scene, nthread=2) as s, pytest.raises(RuntimeError, match="a broken check"):
+        s.rollout(targets, np.zeros((n, steps, 2)), early_stop=stop)
+    # without the stop the block running beside the failed one would check all its 19 chunks
+    assert len(calls) <= 4, calls

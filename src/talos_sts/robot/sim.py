@@ -275,12 +275,10 @@ class Simulator:
             sens=np.empty((n, t, self.model.nsensordata)),
             x0=np.broadcast_to(state0, (n, self._nstate)).copy(),
             stopped_at=np.full(n, t, dtype=np.int64),
+            cancel=threading.Event(),
         )
-        # Every rollout's loop needs only its own sensors (and a candidate's check its own
-        # replays), so blocks of rows run their chunks independently, a worker thread per core
-        # taking the next block: no barrier between chunks (a per-chunk barrier over the whole
-        # batch cost 5-15 % of the wall time, measured), and the GIL is released in C.
-        # A caller's check sees whole candidates (groups); the fall test alone, single rows.
+        # Blocks (a check sees whole groups) run their chunks on a thread per core: no barrier
+        # between chunks, which over the whole batch cost 5-20 % of the wall time (measured).
         group = early_stop.group if early_stop is not None and early_stop.check else 1
         blocks = _blocks(n, group, 1 if self.nthread == 1 else 4 * self.nthread)
         if len(blocks) == 1:
@@ -288,7 +286,11 @@ class Simulator:
         else:
             if self._workers is None:
                 self._workers = ThreadPoolExecutor(self.nthread, thread_name_prefix="talos-sim")
-            list(self._workers.map(lambda ab: loop.run(*ab), blocks))
+            try:
+                list(self._workers.map(lambda ab: loop.run(*ab), blocks))
+            except BaseException:  # an error or Ctrl-C: the running blocks stop at their next chunk
+                loop.cancel.set()
+                raise
         result = self._result(loop.state, loop.sens, loop.applied[:, :, : self.scene.nu])
         if early_stop is None:
             return result
@@ -296,11 +298,10 @@ class Simulator:
 
     def _thread_rollout(self) -> tuple[mujoco.MjData, mujoco.rollout.Rollout]:
         """This thread's own MjData and single-thread rollout (it runs on the caller)."""
-        local = self._local
-        if not hasattr(local, "data"):
-            local.data = mujoco.MjData(self.model)
-            local.pool = mujoco.rollout.Rollout(nthread=0)
-        return local.data, local.pool
+        if not hasattr(self._local, "data"):
+            self._local.data = mujoco.MjData(self.model)
+            self._local.pool = mujoco.rollout.Rollout(nthread=0)
+        return self._local.data, self._local.pool
 
     def _step(
         self,
@@ -315,9 +316,8 @@ class Simulator:
         (len(rows), L, ...) from their states ``x0`` and controls ``ctrl`` (len(rows), L, ...).
 
         ``warm`` None (the balance controller's chunks): one call, the warm start cleared. Else
-        (block, nv), the warm start of every rollout of the block, updated: one call per
-        rollout, each starting from its own. ``models``: the block's (None: the scene's).
-        """
+        (block, nv), each rollout's warm start, updated: one call per rollout, each from its own.
+        ``models``: the block's (None: the scene's)."""
         data, pool = self._thread_rollout()
         if warm is None:
             model = self.model if models is None else [models[i] for i in rows]
@@ -437,6 +437,7 @@ class _ChunkLoop:
     sens: NDArray[np.float64]  # (N, T, nsensordata)
     x0: NDArray[np.float64]  # (N, nstate): each rollout's state at the end of its last chunk
     stopped_at: NDArray[np.int64]  # (N,)
+    cancel: threading.Event  # set: the call failed or was interrupted; blocks stop unfinished
 
     def run(self, a: int, b: int) -> None:
         """All the chunks of rows ``a:b``."""
@@ -453,6 +454,8 @@ class _ChunkLoop:
         warm = np.zeros((b - a, sim.model.nv)) if ctl is None else None
         live = np.ones(b - a, dtype=bool)
         for c, k0 in enumerate(range(0, t, L)):
+            if self.cancel.is_set():
+                return
             k1 = min(k0 + L, t)
             if ctl is not None and self.ref is not None and c:
                 applied[:, k0:k1, ctl.columns] += ctl.correction(
