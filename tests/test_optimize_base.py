@@ -266,6 +266,8 @@ def test_invalid_option_values_are_config_errors() -> None:
         SLSQPOptions(fd_step=0.0)
     with pytest.raises(ConfigError, match="maxiter"):
         SLSQPOptions(maxiter=0)
+    with pytest.raises(ConfigError, match="ftol must be a number"):  # beyond any float
+        SLSQPOptions.from_mapping({"ftol": 10**400})
 
 
 @pytest.mark.parametrize(

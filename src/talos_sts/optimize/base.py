@@ -132,7 +132,10 @@ def check_float(
         return
     ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
     if ok:
-        v = float(value)
+        try:
+            v = float(value)
+        except OverflowError:  # an integer beyond any float, e.g. from a hand-written file
+            v = math.inf
         ok = math.isfinite(v) and (v > low if low_open else v >= low)
         ok = ok and (v < high if high_open else v <= high)
     if not ok:
