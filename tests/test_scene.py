@@ -96,6 +96,8 @@ def test_on_any_seat_the_thighs_start_on_the_seat_top_with_the_feet_flat(height,
         assert d.site(f"sole_{side}").xpos[2] == pytest.approx(0.0, abs=1e-6)
     # above the knees' reach TALOS cannot stay seated, and the build says so
     assert ("above TALOS's knees" in caplog.text) == (height > 0.36)
+    assert ("above TALOS's knees" in sc.seat_note) == (height > 0.36)
+    assert scene_summary(sc)["seat_above_knees"] == (height > 0.36)
 
 
 @pytest.mark.parametrize("height", [0.30, 0.33])

@@ -53,6 +53,9 @@ def test_a_two_cell_grid_writes_the_table_the_json_and_each_run(two_cells: Path)
         result = json.loads((run / "result.json").read_text())
         assert result["scene"]["seat_height"] == float(r["scene.seat_height"])
         assert result["result"]["fun"] == pytest.approx(float(r["J"]), rel=1e-5)
+        above = r["scene.seat_height"] == "0.40"  # above TALOS's knees: it cannot stay seated
+        assert r["seat_above_knees"] == str(above).lower()
+        assert ("above TALOS's knees" in result["seat_note"]) == above
     info = json.loads((two_cells / "sweep.json").read_text())
     assert info["engine"] == "ray" and info["ray_version"] == ray.__version__
     assert info["cpus"] == 2 and len(info["nodes"]) == 1

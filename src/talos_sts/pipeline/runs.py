@@ -302,6 +302,7 @@ def result_dict(outcome: RunOutcome) -> dict[str, Any]:
         },
         "K": asdict(p.config.k),
         "scene": asdict(p.scene.config),
+        "seat_note": p.scene.seat_note,  # why TALOS cannot stay seated there ("": it can)
         "retarget": outcome.retarget,
         "versions": versions(),
         "problem": {k: v for k, v in asdict(p.config).items() if k != "k"},

@@ -28,6 +28,7 @@ RESULT_COLUMNS = (
     "impulse_left_Ns",
     "impulse_right_Ns",
     "over_capacity",
+    "seat_above_knees",
     "wall_time_s",
     "cpu_time_s",
     "run_dir",
@@ -96,6 +97,8 @@ def result_row(out: Path, cell: Cell, meta: dict[str, Any], reused: bool) -> dic
         "impulse_left_Ns": imp.get("left"),
         "impulse_right_Ns": imp.get("right"),
         "over_capacity": over_capacity(data),
+        # True: TALOS cannot stay seated on this seat (result.json "seat_note"; None: unknown)
+        "seat_above_knees": bool(data["seat_note"]) if "seat_note" in data else None,
         "wall_time_s": meta.get("wall_time_s"),
         "cpu_time_s": meta.get("cpu_time_s"),
         "reused": reused,

@@ -145,10 +145,10 @@ def seat_placement(
     config: SceneConfig,
     legs: dict[str, float],
     targets: dict[str, float],
-) -> tuple[float, float]:
-    """Where TALOS sits: (hip height [m], the chair's front edge x [m], feet-fixed frame), so
-    that its thighs (or pelvis) rest on the seat top with the feet flat on the floor;
-    ``targets``: the other joints' angles [rad].
+) -> tuple[float, float, str]:
+    """Where TALOS sits: (hip height [m], the chair's front edge x [m], feet-fixed frame, and
+    why it cannot stay seated there, "" where it can), so that its thighs (or pelvis) rest on
+    the seat top with the feet flat on the floor; ``targets``: the other joints' angles [rad].
 
     First guess: the hip at seat + thigh radius, the front edge ``seat_front_behind_knee``
     behind the knees. Up to :data:`SEAT_GIVE_M` inside the seat, the guess stands (the default
@@ -204,23 +204,23 @@ def seat_placement(
     try:
         if gap > 0.0:  # over a low seat: lower the hip onto it
             hip = brentq(lambda h: (pose(h), clearance(front))[1], guess - 0.06, guess, xtol=1e-6)
-            return float(hip), front
+            return float(hip), front, ""
         if gap < -SEAT_GIVE_M:  # a seat above the knees' reach: thighs slope down to them
             pose(guess)  # the chair moves back until its front edge is under their descent
             edge = float(brentq(clearance, front - 0.3, front, xtol=1e-6))
-            log.warning(
-                "seat_height %.3f m is above TALOS's knees (shanks upright): its thighs slope "
-                "down to them and rest on the seat %.2f m behind the knees, behind its centre of "
-                "mass, so TALOS leans onto its feet from the start (on 0.38-0.40 m seats its "
-                "base slid 7-9 cm forward in 0.5 s of holding the seated pose); results there "
-                "are of a robot already leaving the seat",
-                config.seat_height,
-                front + config.seat_front_behind_knee - edge,
+            note = (
+                f"seat_height {config.seat_height:.3f} m is above TALOS's knees (shanks "
+                "upright): its thighs slope down to them and rest on the seat "
+                f"{front + config.seat_front_behind_knee - edge:.2f} m behind the knees, behind "
+                "its centre of mass, so TALOS leans onto its feet from the start (on 0.38-0.40 m "
+                "seats its base slid 7-9 cm forward in 0.5 s of holding the seated pose); "
+                "results there are of a robot already leaving the seat"
             )
-            return guess, edge
+            log.warning("%s", note)
+            return guess, edge, note
     except (ValueError, ConfigError) as exc:
         raise ConfigError(
             f"seat_height {config.seat_height} m: TALOS's thighs cannot rest on the seat with "
             f"its feet flat on the floor ({exc}); choose 0.25..0.5 m"
         ) from None
-    return guess, front
+    return guess, front, ""

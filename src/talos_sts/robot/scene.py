@@ -198,6 +198,8 @@ class TalosScene:
     standing_qpos: NDArray[np.float64]
     standing_ankle_offset: float  # [rad] TALOS's lean back that balances it standing
     sensors: dict[str, SensorSlice] = field(default_factory=dict)
+    # Why TALOS cannot stay seated on this seat ("" where it can): robot.poses.seat_placement.
+    seat_note: str = ""
 
     @property
     def n_joints(self) -> int:
@@ -337,6 +339,8 @@ def scene_summary(scene: TalosScene) -> dict[str, object]:
         "n_actuated_joints": scene.n_joints,
         "timestep_s": float(m.opt.timestep),
         "seat_height_m": scene.config.seat_height,
+        "seat_above_knees": bool(scene.seat_note),
+        "seat_note": scene.seat_note,
         "seated_head_height_m": scene.seated_head_height,
         "standing_head_height_m": scene.standing_head_height,
         "joints": joints,

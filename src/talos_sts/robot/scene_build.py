@@ -195,7 +195,7 @@ def build_scene(config: SceneConfig | None = None) -> TalosScene:
     legs = segment_lengths(model)
     seated_targets = seated_joint_targets(config, legs)
     # The thighs rest on the seat top (feet flat on the floor), whatever the seat's height.
-    hip_h, seat_front_x = seat_placement(model, config, legs, seated_targets)
+    hip_h, seat_front_x, seat_note = seat_placement(model, config, legs, seated_targets)
     seated_targets = seated_joint_targets(config, legs, hip_h)
     ankle_offset = balanced_ankle_offset(model, config)
     standing_targets = standing_joint_targets(config, ankle_offset)
@@ -220,6 +220,7 @@ def build_scene(config: SceneConfig | None = None) -> TalosScene:
     model = spec.compile()
 
     scene = TalosScene(config, spec, model, joint_names, seated, standing, ankle_offset)
+    scene.seat_note = seat_note
     scene.sensors = {
         s.name: SensorSlice(s.name, int(model.sensor_adr[s.id]), int(model.sensor_dim[s.id]))
         for s in (model.sensor(i) for i in range(model.nsensor))
