@@ -153,6 +153,7 @@ def cell_key(
     reused). A change of a ``RetargetConfig`` default must therefore change this key too."""
     from talos_sts.optimize import get_solver
     from talos_sts.pipeline.retarget import RetargetConfig
+    from talos_sts.pipeline.settings import is_recording
 
     payload = {
         "scene": dataclasses.asdict(scene),
@@ -164,8 +165,6 @@ def cell_key(
         "motion": motion,
         "motion_sha256": _file_digest(motion),
     }
-    from talos_sts.pipeline.settings import is_recording
-
     if retarget is not None and retarget != RetargetConfig() and is_recording(motion):
         payload["retarget"] = dataclasses.asdict(retarget)
     text = json.dumps(payload, sort_keys=True, default=repr)

@@ -219,8 +219,9 @@ def build_scene(config: SceneConfig | None = None) -> TalosScene:
     seat.pos = [seat_front_x - config.seat_depth / 2, 0.0, 0.0]
     model = spec.compile()
 
-    scene = TalosScene(config, spec, model, joint_names, seated, standing, ankle_offset)
-    scene.seat_note = seat_note
+    scene = TalosScene(
+        config, spec, model, joint_names, seated, standing, ankle_offset, seat_note=seat_note
+    )
     scene.sensors = {
         s.name: SensorSlice(s.name, int(model.sensor_adr[s.id]), int(model.sensor_dim[s.id]))
         for s in (model.sensor(i) for i in range(model.nsensor))
