@@ -118,6 +118,14 @@ def test_optimize_writes_its_files_and_takes_solver_options(tmp_path: Path) -> N
         (["retarget", "demo", "--set", "retarget.time_scale=0"], "time_scale"),
         (["retarget", "demo", "--set", "retarget.timescale=1"], "time_scale"),
         (["optimize", "--solver", "ga", "--set", "retarget.method=magic"], "choose ik, angles"),
+        (
+            ["optimize", "--solver", "ga", "--motion", "builtin", "--set", "retarget.time_scale=1"],
+            "apply to a human recording, but --motion 'builtin' is the built-in TALOS plan",
+        ),
+        (
+            ["simulate", "--trajectory", "builtin", "--set", "retarget.time_scale=1.0"],
+            "drop retarget.* or give a recording",
+        ),
     ],
 )
 def test_bad_values_exit_2_with_a_message_that_says_how_to_fix_them(

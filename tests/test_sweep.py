@@ -197,3 +197,13 @@ def test_a_grid_over_the_retargeting_plans_cells_with_their_own_settings_and_key
     c = cells[1]
     old = cell_key(c.scene, c.problem, c.solver, c.options, c.seed, c.motion, c.max_evals)
     assert c.key == old
+
+
+def test_a_grid_over_the_retargeting_of_targets_that_are_not_retargeted_is_refused() -> None:
+    from talos_sts.cli import build_parser
+    from talos_sts.pipeline.sweep_grid import plan_sweep
+
+    argv = ["sweep", "--motion", "builtin", "--solver", "cmaes", "--max-evals", "8"]
+    argv += ["--grid", "retarget.time_scale=1.0,1.5", "--out", "unused"]
+    with pytest.raises(ConfigError, match=r"apply to a human recording.*grid cell"):
+        plan_sweep(build_parser().parse_args(argv))

@@ -66,6 +66,7 @@ def load_motion_trajectory(
     use too."""
     from talos_sts.problem.trajectory import builtin_standup, read_trajectory_csv
 
+    check_retarget_applies(spec, retarget)
     if spec == "builtin":
         return builtin_standup(scene)
     if not is_recording(spec):
@@ -75,6 +76,21 @@ def load_motion_trajectory(
     if spec == "demo":
         return demo_trajectory(scene, retarget)[0]
     return retarget_file(spec, scene, config=retarget).trajectory
+
+
+def check_retarget_applies(spec: str, retarget: RetargetConfig | None) -> None:
+    """Refuse retargeting settings that would be ignored: ``retarget`` other than the defaults
+    with a ``--motion`` that is not a human recording (ConfigError)."""
+    from talos_sts.pipeline.retarget import RetargetConfig
+
+    if retarget is None or retarget == RetargetConfig() or is_recording(spec):
+        return
+    what = "the built-in TALOS plan" if spec == "builtin" else "a CSV of TALOS joint targets"
+    raise ConfigError(
+        f"retarget.* settings apply to a human recording, but --motion {spec!r} is {what} "
+        "(replayed as it is); drop retarget.* or give a recording (C3D, TRC, BVH, Optitrack "
+        "CSV, or demo)"
+    )
 
 
 def is_recording(spec: str) -> bool:

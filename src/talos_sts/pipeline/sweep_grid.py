@@ -175,7 +175,7 @@ def plan_sweep(args: argparse.Namespace) -> SweepPlan:
     """Every cell of the sweep, each one's settings parsed and checked exactly as
     ``talos-sts optimize`` checks them (``--config``, ``--set``, then the grid's values)."""
     from talos_sts.optimize import get_solver
-    from talos_sts.pipeline.settings import SECTIONS, optimize_configs
+    from talos_sts.pipeline.settings import SECTIONS, check_retarget_applies, optimize_configs
 
     grid = parse_grid(args.grid, SECTIONS)
     seeds = parse_seeds(args.seeds)
@@ -195,6 +195,7 @@ def plan_sweep(args: argparse.Namespace) -> SweepPlan:
         cell_args.overrides = [*args.overrides, *(f"{k}={v}" for k, v in values.items())]
         try:
             scene, problem, options, retarget = optimize_configs(cell_args)
+            check_retarget_applies(args.motion, retarget)
             get_solver(args.solver)(options)  # unknown or ill-typed solver options
         except ConfigError as exc:
             where = ", ".join(f"{k}={v}" for k, v in values.items())
