@@ -12,9 +12,10 @@ Measures, on ``build_scene(SceneConfig())`` and the default demonstration:
 * end-to-end: SLSQP at m = 6 to convergence and the GA with 3,000 evaluations, beside the
   paper's 41 s (fmincon) and 4,922 s (GA) on an i7;
 * early stop: the same GA run with fallen candidates (``problem.early_stop``) and candidates
-  over the GA's survival bound (``problem.cost_bound_stop``) stopped early, and with the exact
-  cost bound alone: steps simulated, best J and wall time beside the full rollouts'
-  (``ga_3000_*``);
+  predicted over the cost of the GA's 10th-best member (``problem.cost_bound_predict``,
+  ``solver.bound_rank``) stopped early (the headline ``ga_3000_*`` keys), then with the fall
+  stop and the exact cost bound (``*_fall_cost_bound``) and the exact bound alone
+  (``*_cost_bound``): steps simulated, best J and wall time beside the full rollouts';
 * scaling: evaluation time vs simulated duration and vs the RBF count m.
 
 Writes ``bench.json`` into ``--out`` (default ``$BENCH_OUT`` or ``results/bench``) and prints a
@@ -395,14 +396,23 @@ def ga_options(plan: Plan) -> dict[str, Any]:
     return opts
 
 
-#: The modes of the early-stop section: (key, config changes). "early_stop" is the mode the
-#: headline ``ga_3000_steps_*``/``ga_3000_best_J_*`` keys report: fallen candidates stopped
-#: (``problem.early_stop``, approximate: a fallen candidate's J is its held series' plus a
-#: penalty) and candidates over the GA's survival bound stopped (``problem.cost_bound_stop``,
-#: exact: it changes nothing the GA does). "cost_bound": the exact stop alone.
-EARLY_STOP_MODES: tuple[tuple[str, dict[str, Any]], ...] = (
-    ("early_stop", {"early_stop": True, "cost_bound_stop": True}),
-    ("cost_bound", {"cost_bound_stop": True}),
+#: The modes of the early-stop section: (key, problem config changes, GA option changes, label).
+#: "early_stop" is the mode the headline ``ga_3000_steps_*``/``ga_3000_best_J_*`` keys report:
+#: fallen candidates stopped (``problem.early_stop``: J on the held series plus a penalty) and
+#: candidates whose J predicted from the best pulls' accrual shape passes the cost of the GA's
+#: 10th-best member stopped and scored that prediction (``problem.cost_bound_predict``,
+#: ``solver.bound_rank``; approximate, see talos_sts.problem.cost_bound). "fall_cost_bound":
+#: the fall stop and the exact cost bound (the worst survivor's cost; changes nothing the GA
+#: does); "cost_bound": the exact stop alone.
+EARLY_STOP_MODES: tuple[tuple[str, dict[str, Any], dict[str, Any], str], ...] = (
+    (
+        "early_stop",
+        {"early_stop": True, "cost_bound_stop": True, "cost_bound_predict": True},
+        {"bound_rank": 10},
+        "fall + predicted bound, rank 10",
+    ),
+    ("fall_cost_bound", {"early_stop": True, "cost_bound_stop": True}, {}, "fall + cost bound"),
+    ("cost_bound", {"cost_bound_stop": True}, {}, "cost bound"),
 )
 
 
@@ -433,16 +443,19 @@ def bench_early_stop(
     wall time, candidates the cost bound stopped. All runs use the same simulator and seed.
 
     ``steps_ratio``, ``best_J_ratio``, ``wall_ratio``, ``same_best``: of the mode "early_stop"
-    against the full GA; the same keys suffixed ``_cost_bound`` for the exact stop alone;
+    against the full GA; the same keys suffixed with the other modes' keys for them;
     ``exact_floor_steps_ratio``: the least steps ratio of any stop that leaves the GA's
     selection unchanged (:class:`_UnderBound`)."""
     if full is None:
         full = _solve(problem, "ga", plan.ga_evals, ga_options(plan), PAPER_GA_S, seed)
     out: dict[str, Any] = {"full": full}
-    for key, changes in EARLY_STOP_MODES:
+    for key, changes, ga_changes, _ in EARLY_STOP_MODES:
         cfg = dataclasses.replace(problem.config, **changes)
         p = _UnderBound(problem.scene, problem.trajectory, cfg, sim=problem.sim)
-        run = _solve(p, "ga", plan.ga_evals, ga_options(plan), PAPER_GA_S, seed)
+        opts = ga_options(plan)
+        if "bound_rank" in ga_changes:  # the quick plan's population is smaller
+            ga_changes = {"bound_rank": min(ga_changes["bound_rank"], opts.get("pop_size", 50))}
+        run = _solve(p, "ga", plan.ga_evals, {**opts, **ga_changes}, PAPER_GA_S, seed)
         run["config"] = changes
         run["bound_stopped"] = p.bound_stopped
         if key == "cost_bound":  # every candidate not provably useless, simulated in full
@@ -617,7 +630,7 @@ def print_table(report: dict[str, Any]) -> None:
         )
     es = report.get("early_stop")
     if es:
-        for key, label in (("early_stop", "fall + cost bound"), ("cost_bound", "cost bound")):
+        for key, _, _, label in EARLY_STOP_MODES:
             e, tail = es[key], "" if key == "early_stop" else f"_{key}"
             rows.append(
                 (
@@ -750,13 +763,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             flat["ga_3000_wall_s_full"] = es["full"]["wall_s"]
             flat["ga_3000_wall_s_early_stop"] = es["early_stop"]["wall_s"]
             flat["ga_3000_same_best_early_stop"] = es["same_best"]
-            # the exact cost-bound stop alone (no fall test)
-            flat["ga_3000_steps_simulated_cost_bound"] = es["cost_bound"]["steps_simulated"]
-            flat["ga_3000_steps_ratio_cost_bound"] = es["steps_ratio_cost_bound"]
-            flat["ga_3000_best_J_cost_bound"] = es["cost_bound"]["fun"]
-            flat["ga_3000_best_J_ratio_cost_bound"] = es["best_J_ratio_cost_bound"]
-            flat["ga_3000_wall_s_cost_bound"] = es["cost_bound"]["wall_s"]
-            flat["ga_3000_same_best_cost_bound"] = es["same_best_cost_bound"]
+            for key in ("fall_cost_bound", "cost_bound"):  # the exact bound, with and without
+                flat[f"ga_3000_steps_simulated_{key}"] = es[key]["steps_simulated"]
+                flat[f"ga_3000_steps_ratio_{key}"] = es[f"steps_ratio_{key}"]
+                flat[f"ga_3000_best_J_{key}"] = es[key]["fun"]
+                flat[f"ga_3000_best_J_ratio_{key}"] = es[f"best_J_ratio_{key}"]
+                flat[f"ga_3000_wall_s_{key}"] = es[key]["wall_s"]
+                flat[f"ga_3000_same_best_{key}"] = es[f"same_best_{key}"]
             flat["ga_3000_steps_ratio_exact_floor"] = es["exact_floor_steps_ratio"]
         else:
             skipped = ("slsqp_m6_wall_s", "slsqp_m6_fun", "ga_3000_wall_s", "ga_3000_fun")

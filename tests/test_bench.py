@@ -31,6 +31,8 @@ REQUIRED = (
     "ga_3000_steps_simulated_cost_bound",
     "ga_3000_best_J_cost_bound",
     "ga_3000_wall_s_cost_bound",
+    "ga_3000_steps_simulated_fall_cost_bound",
+    "ga_3000_best_J_fall_cost_bound",
     "cpu_count",
 )
 

@@ -12,7 +12,7 @@ import pytest
 
 from talos_sts.errors import ConfigError
 from talos_sts.optimize import minimize
-from talos_sts.problem.cost_bound import CostBound
+from talos_sts.problem.cost_bound import AccrualReference, CostBound
 from talos_sts.problem.costs import CostWeights, total_cost
 from talos_sts.problem.standup import StandUpConfig, StandUpProblem
 from talos_sts.problem.trajectory import builtin_standup
@@ -236,3 +236,74 @@ def test_the_cost_bound_stop_is_off_by_default_and_validated():
     assert StandUpProblem.accepts_bound is False
     with pytest.raises(ConfigError, match="cost_bound_stop"):
         StandUpConfig(cost_bound_stop=1)  # type: ignore[arg-type]
+
+
+# -- the predicted stop (problem.cost_bound_predict) ---------------------------------------------
+
+
+def test_the_accrual_reference_keeps_the_best_pulls_and_errs_toward_the_lower_bound():
+    ref = AccrualReference(np.array([10, 20, 30]), size=2)
+    assert ref.fraction(5) is None  # nothing kept yet: no prediction
+    known = np.array([1.0])
+
+    def fractions(*steps: int) -> np.ndarray:
+        return np.array([ref.fraction(s) for s in steps], dtype=float)
+
+    ref.add(11.0, np.array([[2.0, 6.0, 11.0]]), known)  # accrues 1, 5, 10 of its 10
+    np.testing.assert_allclose(fractions(1, 10, 11, 30, 99), [0.1, 0.1, 0.5, 1, 1])
+    ref.add(21.0, np.array([[9.0, 13.0, 21.0]]), known)  # 0.4, 0.6: the envelope is the larger
+    np.testing.assert_allclose(fractions(10, 20), [0.4, 0.6])
+    assert not ref.admits(30.0) and not ref.admits(np.nan) and ref.admits(15.0)
+    ref.add(15.0, np.array([[1.0, 1.0, 15.0]]), known)  # the worst (21) leaves the two kept
+    np.testing.assert_allclose(fractions(10, 20), [0.1, 0.5])
+
+
+def test_a_prediction_stops_a_candidate_whose_lower_bound_is_still_under_its_bound():
+    ref = AccrualReference(np.array([3, 6]))
+    ref.add(10.0, np.array([[5.5, 10.0]]), np.array([1.0]))  # half its accruing J by step 3
+    rows = np.array([4.0, 3.0])  # J so far; known part 1.0 each: predicted 7.0 and 5.0
+    series = Series(*(np.zeros((2, 3, 1)) for _ in range(4)))
+    check = CostBound(lambda s, r: rows[r], np.array([6.0, 6.0]), 1, "mean", ref, np.ones(2))
+    assert check(series, np.ones(2, dtype=bool)).tolist() == [True, False]
+    np.testing.assert_allclose(check.predicted, [7.0, np.nan])
+    exact = CostBound(lambda s, r: rows[r], np.array([6.0, 6.0]), 1, "mean")
+    assert not exact(series, np.ones(2, dtype=bool)).any()  # 4.0 and 3.0 prove nothing
+
+
+def test_the_predicted_stop_needs_the_cost_bound_stop():
+    assert StandUpConfig().cost_bound_predict is False
+    with pytest.raises(ConfigError, match="cost_bound_stop = true"):
+        StandUpConfig(cost_bound_predict=True)
+
+
+def test_the_predicted_stop_learns_from_full_rollouts_and_stops_sooner_than_the_bound(bounded, sim):
+    full, cut = bounded
+    cfg = dataclasses.replace(cut.config, cost_bound_predict=True)
+    pred = StandUpProblem(cut.scene, cut.trajectory, cfg, sim)
+    X = np.array([[40.0, 20.0, 0.0, 0.0], [60.0, 30.0, 10.0, 0.0], [42.0, 21.0, 0.0, 0.0]])
+    exact = full.evaluate(X).fun
+    assert pred.reference is not None and pred.reference.fraction(1) is None
+    assert np.array_equal(pred.evaluate(X[:1]).fun, exact[:1])  # no bound: exact, and learnt
+    assert pred.reference.fraction(1) is not None
+    bound = np.full(3, exact[0] + 1e-6)  # only the first is under it
+    ev = pred.evaluate(X, bound=bound)
+    assert ev.fun[0] == exact[0]  # never stopped: exact, bit for bit
+    assert np.all(ev.fun[1:] > bound[1:]) and np.all(np.isfinite(ev.fun))
+    cut.evaluate(X, bound=bound)
+    assert pred.last_stopped_at is not None and cut.last_stopped_at is not None
+    assert np.all(pred.last_stopped_at[1:] < cut.last_stopped_at[1:])
+    # the third is over its bound by 3 %: its running J proves it only at the end, too late to
+    # stop it, while its prediction passes the bound a third of the way in
+    assert cut.last_stopped_at[2] == cut.n_steps
+    assert pred.last_stopped_at[2] < cut.n_steps / 2
+
+
+def test_a_ga_with_the_predicted_stop_returns_a_best_simulated_in_full(scene, sim):
+    traj = builtin_standup(scene)
+    cfg = StandUpConfig(m=4, settle_s=0.2, cost_bound_stop=True, cost_bound_predict=True)
+    p = StandUpProblem(scene, traj, cfg, sim)
+    opts = {"pop_size": 8, "stall_generations": None, "bound_rank": 2}
+    res = minimize(p, "ga", seed=3, max_evals=48, options=opts)
+    assert p.bound_stopped > 0
+    exact = StandUpProblem(scene, traj, StandUpConfig(m=4, settle_s=0.2), sim)
+    assert exact.evaluate(res.x[None]).fun[0] == res.fun

@@ -96,6 +96,8 @@ def test_max_evals_stops_before_a_generation_that_would_exceed_it() -> None:
         {"crossover_eta": 0.0},
         {"stall_generations": 0},
         {"include_x0": "yes"},
+        {"bound_rank": 0},
+        {"pop_size": 10, "bound_rank": 11},
     ],
 )
 def test_invalid_options_are_config_errors(kwargs: dict[str, Any]) -> None:
@@ -118,16 +120,19 @@ class _Bounded(FunctionProblem):
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         self.bounds: list[FloatArray | None] = []
+        self.returned: list[float] = []  # every cost handed to the GA, in order
         self.cut = 0
 
     def evaluate(self, X: FloatArray, bound: FloatArray | None = None) -> Any:
         ev = super().evaluate(X)
         self.bounds.append(None if bound is None else np.asarray(bound).copy())
         if bound is None:
+            self.returned.extend(ev.fun.tolist())
             return ev
         over = ev.fun > bound
         self.cut += int(over.sum())
         fun = np.where(over, np.nextafter(bound, np.inf), ev.fun)
+        self.returned.extend(fun.tolist())
         return type(ev)(fun, constraints=ev.constraints, constraint_names=ev.constraint_names)
 
 
@@ -160,3 +165,18 @@ def test_a_problem_that_takes_no_bound_gets_none() -> None:
     p = FunctionProblem(spy, lower=[-2] * 3, upper=[2] * 3)
     minimize(p, "ga", options=GAOptions(pop_size=8, max_gen=3))  # Spy takes no bound keyword
     assert len(spy.batches) == 4
+
+
+def test_a_bound_rank_hands_the_cost_of_that_member_and_the_best_stays_exact() -> None:
+    kw: dict[str, Any] = {"lower": [-2] * 4, "upper": [2] * 4, "x0": [0.0] * 4}
+    bounded = _Bounded(rosenbrock, **kw)
+    opts = GAOptions(pop_size=12, max_gen=25, stall_generations=None, bound_rank=3)
+    res = minimize(bounded, "ga", seed=4, options=opts)
+    assert bounded.cut > 50
+    # every bound is the third-best cost so far: the population is the 12 best of all of them
+    seen = 12
+    for bd in bounded.bounds[1:]:
+        assert bd is not None and np.all(bd == np.sort(bounded.returned[:seen])[2])
+        seen += bd.size
+    # the best is a point evaluated exactly, whatever was made up above the bound
+    assert res.fun == rosenbrock(res.x[None])[0]

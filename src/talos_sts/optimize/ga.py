@@ -22,6 +22,12 @@ value it is given then changes nothing the GA does next (selection only sees sur
 duplicates are rejected on X before evaluation), nor the best point. With an infeasible member,
 or fewer than ``pop_size`` members, there is no bound.
 
+``bound_rank`` (off by default) hands the cost of a better member instead, for a problem that
+stops more with it (the stand-up problem's predicted stop): the offspring that would have
+ranked between that member and the worst are then stopped early and scored above the bound,
+so they may still survive on that score, or be lost. The best point stays one evaluated in
+full: a stopped offspring scores above the bound, which is at least the best cost.
+
 Stops after ``max_gen`` generations (``success=False``, as SciPy reports iteration limits), when
 the best cost improved by less than ``ftol * max(1, |J|)`` (and the best violation by less than
 the feasibility tolerance) over ``stall_generations`` generations (``success=True``), or when
@@ -84,6 +90,11 @@ class GAOptions(SolverOptions):
         stall_generations: generations without improvement before stopping, 1 to 100000;
             ``None``: never.
         ftol: relative improvement below which a generation counts as stalled (>= 0).
+        bound_rank: the cost bound handed to the problem is the cost of the population's
+            ``bound_rank``-th best member, 1 to ``pop_size``; ``None``: the worst (``pop_size``),
+            the only rank at which the bound changes nothing the GA does. Lower ranks let the
+            problem stop more offspring: those between that member and the worst that would
+            have survived are stopped and scored above the bound (see the module docstring).
 
     A resumed run may change ``max_gen``, ``stall_generations`` and ``ftol``.
     """
@@ -99,6 +110,7 @@ class GAOptions(SolverOptions):
     eliminate_duplicates: bool = True
     stall_generations: int | None = 30
     ftol: float = 1e-8
+    bound_rank: int | None = None
 
     RESUMABLE_CHANGES: ClassVar[tuple[str, ...]] = ("max_gen", "stall_generations", "ftol")
 
@@ -129,6 +141,9 @@ class GAOptions(SolverOptions):
             maximum=MAX_ITERATIONS,
         )
         check_float("GAOptions.ftol", self.ftol, low=0.0, low_open=False)
+        check_int(
+            "GAOptions.bound_rank", self.bound_rank, 1, allow_none=True, maximum=self.pop_size
+        )
         for name in ("include_x0", "eliminate_duplicates"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"GAOptions.{name} must be True or False")
@@ -155,17 +170,18 @@ def binary_tournament(
     return winner[:, None].astype(int)
 
 
-def survival_bound(pop: Any, pop_size: int) -> float | None:
+def survival_bound(pop: Any, pop_size: int, rank: int | None = None) -> float | None:
     """The cost above which an offspring cannot survive this generation (see the module
-    docstring): the largest cost of a population of ``pop_size`` feasible members; ``None``
-    when there is no such bound (no population yet, fewer members, or an infeasible one)."""
+    docstring): the largest cost of a population of ``pop_size`` feasible members (with
+    ``rank``, its ``rank``-th smallest instead); ``None`` when there is no such bound (no
+    population yet, fewer members, or an infeasible one)."""
     if pop is None or len(pop) < pop_size:
         return None
     F = np.asarray(pop.get("F"), dtype=np.float64).reshape(len(pop), -1)[:, 0]
     cv = np.asarray(pop.get("CV"), dtype=np.float64).reshape(len(pop), -1)[:, 0]
     if not (np.all(cv <= 0.0) and np.all(np.isfinite(F))):
         return None
-    return float(F.max())
+    return float(F.max() if rank is None else np.sort(F)[min(rank, F.size) - 1])
 
 
 def _pymoo_seed(seed: int) -> int:
@@ -263,7 +279,7 @@ class GASolver(Solver):
                 pop.set("X", Xc)
             stage = f"generation {gen + 1}" if started else "initial population"
             # Survival keeps pop_size of parents + offspring: the parents bound the offspring.
-            bound = survival_bound(algorithm.pop, o.pop_size) if started else None
+            bound = survival_bound(algorithm.pop, o.pop_size, o.bound_rank) if started else None
             ev = recorder.evaluate(Xc, stage, bound=bound).evaluation
             values: dict[str, FloatArray] = {"F": ev.fun[:, None]}
             if n_g:

@@ -24,6 +24,19 @@ a bound could exceed the final J by a few ulps; a candidate stops only when its 
 the solver's by the relative margin :data:`REL_MARGIN` (1e-9, orders of magnitude above that
 rounding, far below any difference that matters).
 
+The predicted stop (``problem.cost_bound_predict``, approximate, off by default): J accrues with
+the same shape for every good pull (for the default problem's GA population, the fraction of J
+accrued by any step differs between its members by less than 1e-3; all of it is accrued by
+70 % of the rollout). :class:`AccrualReference` keeps that shape from the lowest-J candidates
+simulated in full so far: at step ``s`` the largest fraction of its J any of them had accrued,
+``c(s) <= 1``. A candidate's J is then predicted as its lower bound divided by ``c(s)`` (at
+least the lower bound), and it stops once that prediction passes its bound, scored the
+prediction. The prediction is no bound: a candidate that accrues its J earlier than every
+reference would have accrued it may be stopped while its J is under its bound (measured on the
+default GA: about 2 % of the candidates it stopped, all within 0.2 % of their bound), and a
+candidate's score then depends on what was simulated before it. Candidates never stopped still
+get their exact J, so the solver's best point is always one simulated in full.
+
 Stand-up constraint (``require_stand``): this module does not look at the margin. The GA gives
 no bound while any member of its population is infeasible, and with a feasible population a
 candidate above the worst member's cost ranks behind all of them whatever its margin.
@@ -40,6 +53,54 @@ from talos_sts.robot.early_stop import Series
 
 #: A candidate stops only when its lower bound exceeds the solver's bound by this (relative).
 REL_MARGIN = 1e-9
+#: Pulls whose accrual shape the predicted stop keeps (the lowest-J ones simulated in full).
+REFERENCE_PULLS = 10
+
+
+class AccrualReference:
+    """The shape of J over a rollout of the best pulls so far, for the predicted stop.
+
+    Only the part of J that accrues is predicted: the weights term K4 f4 (``known``) is known
+    before any step. ``add(fun, curves, known)``: a candidate simulated in full, its J ``fun``
+    and, per replay, ``curves`` (k, G), J on its first ``steps[g]`` steps (non-decreasing, the
+    last column the replay's J), and ``known`` (k,); only the :data:`REFERENCE_PULLS` candidates
+    of lowest ``fun`` are kept. ``fraction(s)``: the largest fraction of its accruing J that any
+    kept replay had accrued by the first grid step at or after ``s`` (so no less than by ``s``:
+    the prediction errs toward the lower bound); ``None`` while none is kept.
+    """
+
+    def __init__(self, steps: NDArray[np.int64], size: int = REFERENCE_PULLS) -> None:
+        self.steps = np.asarray(steps, dtype=np.int64)
+        self.size = int(size)
+        self._funs: list[float] = []
+        self._fractions: list[NDArray[np.float64]] = []
+        self._envelope: NDArray[np.float64] | None = None
+
+    def admits(self, fun: float) -> bool:
+        """Whether a candidate of J ``fun`` would be kept (finite, among the lowest)."""
+        if not np.isfinite(fun):
+            return False
+        return len(self._funs) < self.size or fun < max(self._funs)
+
+    def add(self, fun: float, curves: NDArray[np.float64], known: NDArray[np.float64]) -> None:
+        if not self.admits(fun):
+            return
+        accrued = np.atleast_2d(curves) - np.asarray(known, dtype=np.float64).reshape(-1, 1)
+        total = accrued[:, -1:]
+        with np.errstate(invalid="ignore", divide="ignore"):  # nothing accrues: all of it, 1
+            frac = np.where(total > 0.0, accrued / np.where(total > 0.0, total, 1.0), 1.0)
+        self._funs.append(float(fun))
+        self._fractions.append(np.clip(frac, 0.0, 1.0).max(axis=0))
+        if len(self._funs) > self.size:
+            worst = int(np.argmax(self._funs))
+            del self._funs[worst], self._fractions[worst]
+        self._envelope = np.maximum.accumulate(np.max(self._fractions, axis=0))
+
+    def fraction(self, steps: int) -> float | None:
+        if self._envelope is None:
+            return None
+        g = min(int(np.searchsorted(self.steps, steps)), self.steps.size - 1)
+        return float(self._envelope[g])
 
 
 class CostBound:
@@ -52,9 +113,13 @@ class CostBound:
         bound: the solver's bound per candidate (n,); ``+inf``: none.
         replays: rows per candidate (N = n * replays, candidate-major).
         aggregate: ``"mean"`` or ``"max"``: how a candidate's replays make its J.
+        reference: the predicted stop's accrual shape (``None``: the exact stop).
+        known: per row (N,), the part of its J known before any step (default 0).
 
-    After the rollout ``stopped`` (N,) marks the rows this check dropped and ``stopped_at``
-    (N,) the step after which each was dropped (-1 where none).
+    After the rollout ``stopped`` (N,) marks the rows this check dropped, ``stopped_at``
+    (N,) the step after which each was dropped (-1 where none) and ``predicted`` (n,) each
+    candidate's predicted J when it was dropped (its lower bound with the exact stop; NaN where
+    it was not dropped).
     """
 
     def __init__(
@@ -63,22 +128,35 @@ class CostBound:
         bound: NDArray[np.float64],
         replays: int,
         aggregate: str,
+        reference: AccrualReference | None = None,
+        known: NDArray[np.float64] | None = None,
     ) -> None:
         self.partial_cost = partial_cost
         self.bound = np.asarray(bound, dtype=np.float64).reshape(-1)
         self.replays = int(replays)
         self.aggregate = aggregate
+        self.reference = reference
+        n_rows = self.bound.size * self.replays
+        self.known = np.zeros(n_rows) if known is None else np.asarray(known, dtype=np.float64)
         self.stopped_at = np.full(self.bound.size * self.replays, -1, dtype=np.int64)
+        self.predicted = np.full(self.bound.size, np.nan)
 
     @property
     def stopped(self) -> NDArray[np.bool_]:
         """The rows (N,) this check dropped (a drop is after a chunk, so at a step >= 1)."""
         return np.asarray(self.stopped_at >= 0)
 
-    def lower_bound(self, series: Series, rows: slice = slice(None)) -> NDArray[np.float64]:
+    def lower_bound(
+        self, series: Series, rows: slice = slice(None), fraction: float | None = None
+    ) -> NDArray[np.float64]:
         """Lower bound of the J of the candidates of rows ``rows`` (whole candidates; default:
-        all) from their series so far (NaN: unknown, e.g. a replay whose state went non-finite)."""
+        all) from their series so far (NaN: unknown, e.g. a replay whose state went non-finite);
+        with ``fraction`` (0, 1], the predicted J instead: each replay's accruing part divided
+        by it (the part known before any step, ``known``, as it is)."""
         costs = np.asarray(self.partial_cost(series, rows), dtype=np.float64)
+        if fraction is not None:
+            known = self.known[rows]
+            costs = known + (costs - known) / fraction
         per = costs.reshape(-1, self.replays)
         return np.asarray(per.max(axis=1) if self.aggregate == "max" else per.mean(axis=1))
 
@@ -94,9 +172,12 @@ class CostBound:
         finite = np.isfinite(bound)
         if not (finite & live.reshape(-1, self.replays).any(axis=1)).any():
             return np.zeros_like(live)
-        lower = self.lower_bound(series, rows)
+        c = None if self.reference is None else self.reference.fraction(series.steps)
+        estimate = self.lower_bound(series, rows, c if c else None)
         with np.errstate(invalid="ignore"):  # NaN compares False: never stopped on it
-            over = lower * (1.0 - REL_MARGIN) > bound
+            over = estimate * (1.0 - REL_MARGIN) > bound
+        over &= live.reshape(-1, self.replays).any(axis=1)
         drop = np.repeat(over, self.replays) & live
         self.stopped_at[a:b][drop] = series.steps
+        self.predicted[a // self.replays : b // self.replays][over] = estimate[over]
         return drop

@@ -24,6 +24,9 @@ down and scores it J on its held series plus a penalty growing with how early it
 ``cost_bound_stop`` (off by default): ``evaluate(X, bound=b)`` (a solver's cost bound, the GA's
 worst survivor) drops a candidate once J on its steps so far, a lower bound of its J, exceeds
 its bound (:mod:`talos_sts.problem.cost_bound`); candidates under their bound get their exact J.
+With ``cost_bound_predict`` too it drops a candidate once its J predicted from the accrual shape
+of the best pulls it has simulated in full passes its bound, and scores it that prediction
+(approximate; :mod:`talos_sts.problem.cost_bound`).
 """
 
 from __future__ import annotations
@@ -40,7 +43,7 @@ from numpy.typing import ArrayLike, NDArray
 from talos_sts.config import check_fields, check_rollout_steps
 from talos_sts.errors import ConfigError
 from talos_sts.optimize.problem import BatchProblem, Evaluation
-from talos_sts.problem.cost_bound import CostBound
+from talos_sts.problem.cost_bound import AccrualReference, CostBound
 from talos_sts.problem.costs import (
     CostTerms,
     CostWeights,
@@ -103,9 +106,17 @@ class StandUpConfig:
     # Simulate less, exactly (talos_sts.problem.cost_bound): with a solver's cost bound (the
     # GA's), a candidate whose J on its steps so far exceeds it stops early.
     cost_bound_stop: bool = False
+    # ... approximately: J predicted from the best pulls' accrual shape (talos_sts.problem.
+    # cost_bound); stops many more of the GA's candidates, each scored its prediction.
+    cost_bound_predict: bool = False
 
     def __post_init__(self) -> None:
         check_fields(self)  # finite and within talos_sts.config.RANGES["StandUpConfig"]
+        if self.cost_bound_predict and not self.cost_bound_stop:
+            raise ConfigError(
+                "StandUpConfig.cost_bound_predict predicts when the cost bound passes: set "
+                "cost_bound_stop = true too (or cost_bound_predict = false)"
+            )
         if self.width_form not in ("paper", "standard"):
             raise ConfigError(f"unknown width_form {self.width_form!r}; choose paper, standard")
         if not self.lower < self.upper:
@@ -244,6 +255,9 @@ class StandUpProblem(BatchProblem):
             self._model_states = np.stack(states)
         self.early_stop = EarlyStop.of(scene) if cfg.early_stop else None
         self.accepts_bound = cfg.cost_bound_stop  # solvers pass evaluate a bound only if True
+        # The predicted stop's accrual shape, on a grid of 20 steps (a balance chunk).
+        grid = np.unique(np.append(np.arange(20, self.n_steps, 20), self.n_steps))
+        self.reference = AccrualReference(grid) if cfg.cost_bound_predict else None
         # Of the last evaluate: the step each rollout stopped at (early stop only) and which
         # rollouts the cost bound stopped (N,); the steps simulated by every evaluate so far
         # and the candidates the cost bound stopped (the saving, for benchmarks).
@@ -338,10 +352,40 @@ class StandUpProblem(BatchProblem):
         def partial_cost(series: Series, rows: slice) -> NDArray[np.float64]:
             return total_cost(self.terms_of(Xk[rows], series), kw)[0]
 
-        check = CostBound(partial_cost, b, k, self.config.robust)
+        known = kw.weights * weights_term(Xk)  # K4 f4: known before any step
+        check = CostBound(partial_cost, b, k, self.config.robust, self.reference, known)
         if self.early_stop is None:  # the cost bound alone: no fall test
             return EarlyStop(head_z_min=-np.inf, falls=False, check=check, group=k), check
         return dataclasses.replace(self.early_stop, check=check, group=k), check
+
+    def _learn_accrual(
+        self,
+        Xk: NDArray[np.float64],
+        result: RolloutResult,
+        fun: NDArray[np.float64],
+        n: int,
+        k: int,
+    ) -> None:
+        """Give the predicted stop's reference the candidates of this batch (n, k replays each)
+        simulated in full whose J ``fun`` (n,) it keeps: J on their first steps on its grid."""
+        ref = self.reference
+        assert ref is not None
+        full = np.ones(n, dtype=bool)
+        if result.stopped_at is not None:
+            full = np.asarray((result.stopped_at.reshape(n, k) >= self.n_steps).all(axis=1))
+        kw = self.config.k
+        for i in np.flatnonzero(full):
+            if not ref.admits(float(fun[i])):
+                continue
+            r = slice(i * k, (i + 1) * k)
+            heads = (
+                Series(
+                    *(a[r, :s] for a in (result.sensordata, result.qpos, result.qvel, result.ctrl))
+                )
+                for s in ref.steps
+            )
+            curves = np.column_stack([total_cost(self.terms_of(Xk[r], h), kw)[0] for h in heads])
+            ref.add(float(fun[i]), curves, kw.weights * weights_term(Xk[r]))
 
     def evaluate(self, X: NDArray[np.float64], bound: ArrayLike | None = None) -> Evaluation:
         X = np.atleast_2d(np.asarray(X, dtype=float))
@@ -389,6 +433,12 @@ class StandUpProblem(BatchProblem):
             fun, weighted = fun[np.arange(n), worst], weighted[np.arange(n), worst]
         else:
             fun, weighted = fun.mean(axis=1), weighted.mean(axis=1)
+        if self.reference is not None and check is not None:
+            # stopped by a prediction: scored it (never under J on its held series)
+            predicted = np.isfinite(check.predicted)
+            fun = np.where(predicted, np.fmax(fun, check.predicted), fun)
+        if self.reference is not None:
+            self._learn_accrual(Xk, result, fun, n, k)
         cons = margin[:, None] if self.config.require_stand else None
         return Evaluation(
             fun=fun,
