@@ -282,3 +282,11 @@ def test_a_binary_config_file_is_a_config_error(tmp_path: Path) -> None:
     path.write_bytes(b"\xff\xfe\x00scene")
     with pytest.raises(ConfigError, match="not UTF-8 text"):
         load_sections(path)
+
+
+def test_the_word_none_sets_an_optional_field_to_none_and_only_an_optional_one() -> None:
+    data = parse_overrides(["problem.peak_force_limit=none"], ("problem",))
+    assert from_dict(StandUpConfig, data["problem"]).peak_force_limit is None
+    assert from_dict(StandUpConfig, {"peak_force_limit": "NULL"}).peak_force_limit is None
+    with pytest.raises(ConfigError, match=r"StandUpConfig.m must be an integer; got 'none'"):
+        from_dict(StandUpConfig, {"m": "none"})

@@ -256,6 +256,11 @@ def test_the_accrual_reference_keeps_the_best_pulls_and_errs_toward_the_lower_bo
     assert not ref.admits(30.0) and not ref.admits(np.nan) and ref.admits(15.0)
     ref.add(15.0, np.array([[1.0, 1.0, 15.0]]), known)  # the worst (21) leaves the two kept
     np.testing.assert_allclose(fractions(10, 20), [0.1, 0.5])
+    # a point kept already is not kept twice (it would push out another)
+    once = AccrualReference(np.array([10, 20, 30]), size=2)
+    for fun, curve in ((11.0, [2.0, 6.0, 11.0]), (11.0, [2.0, 6.0, 11.0]), (21.0, [9, 13, 21])):
+        once.add(fun, np.array([curve]), known, key=str(fun).encode())
+    assert once.fraction(10) == pytest.approx(0.4)
 
 
 def test_a_prediction_stops_a_candidate_whose_lower_bound_is_still_under_its_bound():
@@ -302,8 +307,25 @@ def test_a_ga_with_the_predicted_stop_returns_a_best_simulated_in_full(scene, si
     traj = builtin_standup(scene)
     cfg = StandUpConfig(m=4, settle_s=0.2, cost_bound_stop=True, cost_bound_predict=True)
     p = StandUpProblem(scene, traj, cfg, sim)
-    opts = {"pop_size": 8, "stall_generations": None, "bound_rank": 2}
+    opts = {"pop_size": 12, "stall_generations": None, "bound_rank": 2}
     res = minimize(p, "ga", seed=3, max_evals=48, options=opts)
     assert p.bound_stopped > 0
     exact = StandUpProblem(scene, traj, StandUpConfig(m=4, settle_s=0.2), sim)
     assert exact.evaluate(res.x[None]).fun[0] == res.fun
+
+
+def test_a_point_evaluated_again_is_learnt_once(scene, sim):
+    # optimize evaluates x0 for J at the start, then the GA's first population holds it again
+    traj = builtin_standup(scene)
+    cfg = StandUpConfig(m=4, settle_s=0.2, cost_bound_stop=True, cost_bound_predict=True)
+    X = np.vstack([np.zeros(4), np.random.default_rng(0).uniform(0.0, 20.0, (10, 4))])
+    plain, again = (StandUpProblem(scene, traj, cfg, sim) for _ in range(2))
+    plain.evaluate(X)
+    for _ in range(10):
+        again.evaluate(X[:1])
+    again.evaluate(X)
+    grid = plain.n_steps * np.linspace(0.05, 1.0, 20)
+    assert plain.reference is not None and again.reference is not None
+    assert [again.reference.fraction(int(s)) for s in grid] == [
+        plain.reference.fraction(int(s)) for s in grid
+    ]

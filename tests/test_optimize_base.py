@@ -354,3 +354,12 @@ def test_accepts_bound_must_be_a_bool() -> None:
     p.accepts_bound = "yes"  # type: ignore[assignment]
     with pytest.raises(ConfigError, match="accepts_bound"):
         check_problem(p)
+
+
+def test_a_solver_option_given_as_none_is_none_where_the_option_allows_it() -> None:
+    from talos_sts.optimize import GAOptions
+
+    opts = GAOptions.from_mapping({"stall_generations": "none", "bound_rank": "None"})
+    assert opts.stall_generations is None and opts.bound_rank is None
+    with pytest.raises(ConfigError, match=r"pop_size must be an integer >= 2"):
+        GAOptions.from_mapping({"pop_size": "none"})

@@ -13,6 +13,8 @@ from talos_sts.config import parse_value
 from talos_sts.errors import ConfigError
 from talos_sts.pipeline.sweep_grid import parse_grid, split_values
 from talos_sts.pipeline.sweep_ray import check_address
+from talos_sts.problem.standup import StandUpConfig
+from talos_sts.robot.scene import SceneConfig
 from tests.test_golden import check_golden, output_keys
 
 pytestmark = pytest.mark.slow
@@ -207,3 +209,23 @@ def test_a_grid_over_the_retargeting_of_targets_that_are_not_retargeted_is_refus
     argv += ["--grid", "retarget.time_scale=1.0,1.5", "--out", "unused"]
     with pytest.raises(ConfigError, match=r"apply to a human recording.*grid cell"):
         plan_sweep(build_parser().parse_args(argv))
+
+
+def test_fields_added_later_leave_the_keys_of_earlier_sweeps_cells_as_they_were() -> None:
+    from talos_sts.pipeline.sweep_grid import cell_key
+
+    # computed by the code of 2026-12-17 (fd89db7), before problem.cost_bound_predict and the
+    # GA's bound_rank: a sweep made then reuses these cells
+    earlier = {
+        "ga": "695527211ab5a29f96df8b2866e53d859024e9bceed6bdb6ee92b0d208884554",
+        "cmaes": "0c36f2b59563fe117e308681063d8c4f8ba7d5fe02e0eb45ad5cd05650cddac6",
+    }
+    for solver, key in earlier.items():
+        assert cell_key(SceneConfig(), StandUpConfig(), solver, {}, 0, "builtin", 40) == key
+    on = StandUpConfig(cost_bound_stop=True, cost_bound_predict=True)
+    off = StandUpConfig(cost_bound_stop=True)
+    assert cell_key(SceneConfig(), on, "ga", {}, 0, "builtin", 40) != cell_key(
+        SceneConfig(), off, "ga", {}, 0, "builtin", 40
+    )
+    ranked = cell_key(SceneConfig(), StandUpConfig(), "ga", {"bound_rank": 10}, 0, "builtin", 40)
+    assert ranked != earlier["ga"]

@@ -332,8 +332,8 @@ def _number_list(where: str, value: Any) -> tuple[Any, ...]:
 def _scalar(where: str, hint: Any, value: Any) -> Any:
     """Check a scalar against its field's type (int -> float is fine; bool is not a number)."""
     allowed = set(typing.get_args(hint)) if typing.get_origin(hint) is not None else {hint}
-    if value is None and type(None) in allowed:
-        return value
+    if type(None) in allowed and (value is None or (str not in allowed and is_none_word(value))):
+        return None
     if bool in allowed and isinstance(value, bool):
         return value
     if float in allowed and isinstance(value, (int, float)) and not isinstance(value, bool):
@@ -348,8 +348,14 @@ def _scalar(where: str, hint: Any, value: Any) -> Any:
     names = {bool: "true or false", float: "a number", int: "an integer", str: "a string"}
     wanted = " or ".join(names.get(t, getattr(t, "__name__", str(t))) for t in allowed if t)
     if type(None) in allowed:
-        wanted = wanted.replace(" or NoneType", "") + " (or left out)"
+        wanted = wanted.replace(" or NoneType", "") + " (or none)"
     raise ConfigError(f"{where} must be {wanted}; got {value!r}")
+
+
+def is_none_word(value: Any) -> bool:
+    """Whether a value is the word that sets an optional field to None: ``none`` or ``null``
+    (any case), since neither TOML nor ``--set`` has a literal for it."""
+    return isinstance(value, str) and value.strip().lower() in ("none", "null")
 
 
 def to_dict(obj: Any) -> dict[str, Any]:

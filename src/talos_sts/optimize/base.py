@@ -21,6 +21,7 @@ import dataclasses
 import logging
 import math
 import os
+import typing
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -28,6 +29,7 @@ from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 
+from talos_sts.config import is_none_word
 from talos_sts.errors import ConfigError, SolverError
 from talos_sts.optimize.checkpoint import Checkpointer, make_fingerprint
 from talos_sts.optimize.problem import ProblemSpec, check_problem
@@ -93,7 +95,14 @@ class SolverOptions:
             raise ConfigError(
                 f"unknown {cls.__name__} option(s) {', '.join(unknown)}; valid: {', '.join(names)}"
             )
-        return cls(**dict(values))
+        # ``none`` (TOML and --set have no null) sets an optional option to None.
+        hints = typing.get_type_hints(cls)
+        return cls(
+            **{
+                k: None if is_none_word(v) and type(None) in typing.get_args(hints[k]) else v
+                for k, v in values.items()
+            }
+        )
 
 
 #: Upper bound of the solvers' size options (population sizes), so nothing huge is allocated.
@@ -115,7 +124,8 @@ def check_int(
     bad = isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum
     if bad or (maximum is not None and value > maximum):
         upto = f" and <= {maximum}" if maximum is not None else ""
-        raise ConfigError(f"{name} must be an integer >= {minimum}{upto}, got {value!r}")
+        none = " (or none)" if allow_none else ""
+        raise ConfigError(f"{name} must be an integer >= {minimum}{upto}{none}, got {value!r}")
 
 
 def check_float(

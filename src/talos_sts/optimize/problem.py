@@ -25,7 +25,10 @@ is as useless to it as any other (the GA: a point worse than its worst survivor 
 ``> b[i]`` (e.g. a running lower bound of a sum of non-negative terms) and return for it any
 finite value ``> b[i]`` that is a deterministic function of the point; that row's terms and
 constraints then describe only what was evaluated. Every other row must be evaluated exactly.
-A problem may ignore the bound; a solver never has to give one.
+A problem may ignore the bound; a solver never has to give one. A problem may also offer, as an
+option its user turns on, an approximate stop: a row it *predicts* to cost more than ``b[i]``
+is stopped too and answered a finite value ``> b[i]`` (the stand-up problem's
+``cost_bound_predict``); a row it does not stop is still evaluated exactly.
 """
 
 from __future__ import annotations

@@ -137,6 +137,20 @@ def _file_digest(spec: str) -> str | None:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+#: Fields added after sweeps were first keyed, with their defaults: at the default they are left
+#: out of a cell's key, so the cells of earlier sweeps keep their keys (and are reused). A field
+#: added later goes here with its default, in the same commit.
+LATER_DEFAULTS: dict[str, dict[str, Any]] = {
+    "problem": {"cost_bound_predict": False},
+    "solver_options": {"bound_rank": None},
+}
+
+
+def _without_later_defaults(fields: dict[str, Any], section: str) -> dict[str, Any]:
+    later = LATER_DEFAULTS[section]
+    return {k: v for k, v in fields.items() if not (k in later and v == later[k])}
+
+
 def cell_key(
     scene: SceneConfig,
     problem: StandUpConfig,
@@ -150,16 +164,19 @@ def cell_key(
     """SHA-256 of everything that decides a cell's result (solver options with defaults). The
     retargeting settings count where a recording is retargeted and they are not the defaults,
     so the keys of sweeps made before the retarget section stay as they were (their cells are
-    reused). A change of a ``RetargetConfig`` default must therefore change this key too."""
+    reused); so do the fields of :data:`LATER_DEFAULTS` at their defaults. A change of a
+    ``RetargetConfig`` default must therefore change this key too."""
     from talos_sts.optimize import get_solver
     from talos_sts.pipeline.retarget import RetargetConfig
     from talos_sts.pipeline.settings import is_recording
 
     payload = {
         "scene": dataclasses.asdict(scene),
-        "problem": dataclasses.asdict(problem),
+        "problem": _without_later_defaults(dataclasses.asdict(problem), "problem"),
         "solver": solver,
-        "solver_options": get_solver(solver)(options).options.to_dict(),
+        "solver_options": _without_later_defaults(
+            get_solver(solver)(options).options.to_dict(), "solver_options"
+        ),
         "seed": seed,
         "max_evals": max_evals,
         "motion": motion,

@@ -32,9 +32,11 @@ simulated in full so far: at step ``s`` the largest fraction of its J any of the
 ``c(s) <= 1``. A candidate's J is then predicted as its lower bound divided by ``c(s)`` (at
 least the lower bound), and it stops once that prediction passes its bound, scored the
 prediction. The prediction is no bound: a candidate that accrues its J earlier than every
-reference would have accrued it may be stopped while its J is under its bound (measured on the
-default GA: about 2 % of the candidates it stopped, all within 0.2 % of their bound), and a
-candidate's score then depends on what was simulated before it. Candidates never stopped still
+reference would have accrued it may be stopped while its J is under its bound (estimated from
+the full default GA's 3,000 evaluations with the bound at its 10th-best member: 4.5 % of the
+candidates it stopped, all within 1.7 % of their bound), and a candidate's score then depends on
+what was simulated before it (a resumed run starts a new reference, so it is not bit for bit an
+uninterrupted one). Candidates never stopped still
 get their exact J, so the solver's best point is always one simulated in full.
 
 Stand-up constraint (``require_stand``): this module does not look at the margin. The GA gives
@@ -61,10 +63,13 @@ class AccrualReference:
     """The shape of J over a rollout of the best pulls so far, for the predicted stop.
 
     Only the part of J that accrues is predicted: the weights term K4 f4 (``known``) is known
-    before any step. ``add(fun, curves, known)``: a candidate simulated in full, its J ``fun``
-    and, per replay, ``curves`` (k, G), J on its first ``steps[g]`` steps (non-decreasing, the
-    last column the replay's J), and ``known`` (k,); only the :data:`REFERENCE_PULLS` candidates
-    of lowest ``fun`` are kept. ``fraction(s)``: the largest fraction of its accruing J that any
+    before any step. ``add(fun, curves, known, key)``: a candidate simulated in full, its J
+    ``fun`` and, per replay, ``curves`` (k, G), J on its first ``steps[g]`` steps
+    (non-decreasing, the last column the replay's J), and ``known`` (k,); only the
+    :data:`REFERENCE_PULLS` candidates of lowest ``fun`` are kept, each once (``key``: the
+    candidate's weights as bytes; a point evaluated again, e.g. ``x0`` before a GA's first
+    population, is not kept twice, so the same points give the same reference in any order).
+    ``fraction(s)``: the largest fraction of its accruing J that any
     kept replay had accrued by the first grid step at or after ``s`` (so no less than by ``s``:
     the prediction errs toward the lower bound); ``None`` while none is kept.
     """
@@ -74,16 +79,23 @@ class AccrualReference:
         self.size = int(size)
         self._funs: list[float] = []
         self._fractions: list[NDArray[np.float64]] = []
+        self._keys: list[bytes] = []
         self._envelope: NDArray[np.float64] | None = None
 
-    def admits(self, fun: float) -> bool:
-        """Whether a candidate of J ``fun`` would be kept (finite, among the lowest)."""
-        if not np.isfinite(fun):
+    def admits(self, fun: float, key: bytes = b"") -> bool:
+        """Whether a candidate of J ``fun`` would be kept (finite, among the lowest, new)."""
+        if not np.isfinite(fun) or (key and key in self._keys):
             return False
         return len(self._funs) < self.size or fun < max(self._funs)
 
-    def add(self, fun: float, curves: NDArray[np.float64], known: NDArray[np.float64]) -> None:
-        if not self.admits(fun):
+    def add(
+        self,
+        fun: float,
+        curves: NDArray[np.float64],
+        known: NDArray[np.float64],
+        key: bytes = b"",
+    ) -> None:
+        if not self.admits(fun, key):
             return
         accrued = np.atleast_2d(curves) - np.asarray(known, dtype=np.float64).reshape(-1, 1)
         total = accrued[:, -1:]
@@ -91,9 +103,10 @@ class AccrualReference:
             frac = np.where(total > 0.0, accrued / np.where(total > 0.0, total, 1.0), 1.0)
         self._funs.append(float(fun))
         self._fractions.append(np.clip(frac, 0.0, 1.0).max(axis=0))
+        self._keys.append(key)
         if len(self._funs) > self.size:
             worst = int(np.argmax(self._funs))
-            del self._funs[worst], self._fractions[worst]
+            del self._funs[worst], self._fractions[worst], self._keys[worst]
         self._envelope = np.maximum.accumulate(np.max(self._fractions, axis=0))
 
     def fraction(self, steps: int) -> float | None:

@@ -375,9 +375,10 @@ class StandUpProblem(BatchProblem):
             full = np.asarray((result.stopped_at.reshape(n, k) >= self.n_steps).all(axis=1))
         kw = self.config.k
         for i in np.flatnonzero(full):
-            if not ref.admits(float(fun[i])):
-                continue
             r = slice(i * k, (i + 1) * k)
+            key = Xk[i * k].tobytes()
+            if not ref.admits(float(fun[i]), key):
+                continue
             heads = (
                 Series(
                     *(a[r, :s] for a in (result.sensordata, result.qpos, result.qvel, result.ctrl))
@@ -385,7 +386,7 @@ class StandUpProblem(BatchProblem):
                 for s in ref.steps
             )
             curves = np.column_stack([total_cost(self.terms_of(Xk[r], h), kw)[0] for h in heads])
-            ref.add(float(fun[i]), curves, kw.weights * weights_term(Xk[r]))
+            ref.add(float(fun[i]), curves, kw.weights * weights_term(Xk[r]), key)
 
     def evaluate(self, X: NDArray[np.float64], bound: ArrayLike | None = None) -> Evaluation:
         X = np.atleast_2d(np.asarray(X, dtype=float))
