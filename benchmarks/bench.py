@@ -457,6 +457,7 @@ def bench_early_stop(
             ga_changes = {"bound_rank": min(ga_changes["bound_rank"], opts.get("pop_size", 50))}
         run = _solve(p, "ga", plan.ga_evals, {**opts, **ga_changes}, PAPER_GA_S, seed)
         run["config"] = changes
+        run["solver_changes"] = ga_changes
         run["bound_stopped"] = p.bound_stopped
         if key == "cost_bound":  # every candidate not provably useless, simulated in full
             n = max(1, run["nfev"])

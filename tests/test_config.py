@@ -80,7 +80,7 @@ def test_a_malformed_file_is_a_config_error_naming_the_format(tmp_path: Path) ->
         (SceneConfig, {"timestep": "abc"}, "SceneConfig.timestep must be a number; got 'abc'"),
         (StandUpConfig, {"m": 2.5}, "StandUpConfig.m must be an integer"),
         (StandUpConfig, {"per_hand": 1}, "per_hand must be true or false"),
-        (StandUpConfig, {"peak_force_limit": "high"}, "a number (or left out)"),
+        (StandUpConfig, {"peak_force_limit": "high"}, "a number (or none)"),
     ],
 )
 def test_values_of_the_wrong_type_name_the_field_and_the_type_it_needs(

@@ -87,6 +87,18 @@ def test_the_impulse_split_of_a_known_pull_adds_up():
     assert isinstance(net, dict) and net["left"] == pytest.approx(50.0, rel=3e-3)
 
 
+def test_the_summary_says_where_the_pull_starts_and_how_fast_it_builds_up():
+    time = (np.arange(1, 501) * 0.002).astype(np.float64)  # 1 s
+    force = np.column_stack([20.0 + 100.0 * time, np.minimum(300.0 * time, 60.0)])
+    dirs = np.repeat(direction_of(np.zeros(500))[:, None, :], 2, axis=1)
+    s = summarize_pull(time, force, dirs, capacity_per_hand_N=150.0)
+    assert s.start_N == pytest.approx((20.2, 0.6))
+    assert s.max_rise_N_per_s == pytest.approx((100.0, 300.0))
+    assert "starts at 20 N, builds up at most 300 N/s" in s.summary_line()
+    d = s.to_dict()
+    assert d["start_N"] == {"left": pytest.approx(20.2), "right": pytest.approx(0.6)}
+
+
 def test_talos_seated_arms_are_aimed_at_the_helper_along_the_line_of_pull(scene):
     m, d = scene.model, mujoco.MjData(scene.model)
     d.qpos[:] = scene.seated_qpos

@@ -46,6 +46,41 @@ def test_peak_force_limit_is_a_linear_constraint_on_the_weights(scene, sim):
     assert np.max(p.A_ub @ w) == pytest.approx(np.max(p.hand_force(w[None])[0]), rel=0.02)
 
 
+@pytest.mark.parametrize("per_hand", [False, True])
+def test_start_force_limit_bounds_the_pull_at_the_first_step_beside_the_peak_limit(
+    scene, sim, per_hand
+):
+    cfg = StandUpConfig(m=3, per_hand=per_hand, peak_force_limit=100.0, start_force_limit=20.0)
+    p = StandUpProblem(scene, builtin_standup(scene), cfg, sim)
+    w = np.array([90.0, 150.0, 10.0, 30.0, 60.0, 5.0][: p.dim])
+    hands = 2 if per_hand else 1
+    A, b = p.A_ub, p.b_ub
+    assert A is not None and b is not None
+    assert A.shape == (102 * hands, p.dim) and np.all(b[-hands:] == 20.0)
+    first = p.hand_force(w[None])[0, 0]  # (2,) the pull at the first step, per hand
+    np.testing.assert_allclose(A[-hands:] @ w, first[:hands], rtol=1e-12)
+    alone = StandUpProblem(scene, builtin_standup(scene), StandUpConfig(m=3, start_force_limit=5))
+    assert alone.A_ub is not None and alone.A_ub.shape == (1, 3)
+    assert alone.b_ub is not None and alone.b_ub.tolist() == [5.0]
+
+
+def test_a_start_force_limit_must_leave_some_pull(scene, sim):
+    # normalised Gaussians are > 0 everywhere: a 0 N start would allow only no pull at all
+    with pytest.raises(ConfigError, match="start_force_limit must be > 0"):
+        StandUpConfig(start_force_limit=0.0)
+    cfg = StandUpConfig(m=3, lower=10.0, x0=10.0, start_force_limit=5.0)
+    with pytest.raises(ConfigError, match="no pull meets both"):
+        StandUpProblem(scene, builtin_standup(scene), cfg, sim)
+
+
+def test_a_solver_keeps_the_pull_at_the_start_under_its_limit(scene, sim):
+    cfg = StandUpConfig(m=4, settle_s=0.1, x0=60.0, start_force_limit=5.0)
+    p = StandUpProblem(scene, builtin_standup(scene), cfg, sim)
+    res = minimize(p, "slsqp", max_evals=40)
+    assert p.hand_force(res.x[None])[0, 0].max() <= 5.0 + 1e-6
+    assert p.hand_force(p.x0[None])[0, 0].max() > 50.0  # it started far over the limit
+
+
 def test_per_hand_profiles_double_the_dimension(scene, sim):
     p = StandUpProblem(scene, builtin_standup(scene), StandUpConfig(m=3, per_hand=True), sim)
     assert p.dim == 6

@@ -30,10 +30,11 @@ unless marked open ``(``) are::
                    support_margin_m [0, 0.1] m, pull_compensation true|false
     StandUpConfig  m [1, 100] (integer), lower [0, 5000] N, upper (0, 5000] N, x0 [0, 5000] N,
                    settle_s [0, 10] s, cost_dt [1e-3, 0.1] s, peak_force_limit (0, 5000] N or
-                   none, pull_scales 1..10 factors in (0, 5], pull_shifts_s 1..10 shifts in
-                   [-1, 1] s, friction_scales 1..10 factors in (0, 5], mass_scales 1..10
-                   factors in (0, 2], seat_shifts_m 1..10 shifts in [-0.05, 0.05] m (robust
-                   design: at most 25 combinations of the five lists)
+                   none, start_force_limit (0, 5000] N or none, pull_scales 1..10 factors
+                   in (0, 5], pull_shifts_s 1..10 shifts in [-1, 1] s, friction_scales
+                   1..10 factors in (0, 5], mass_scales 1..10 factors in (0, 2],
+                   seat_shifts_m 1..10 shifts in [-0.05, 0.05] m (robust design: at most 25
+                   combinations of the five lists)
     CostWeights    head, foot_pitch, torso_vel, weights, torque, hand_contact [0, 1e6]
     RetargetConfig time_scale [0.1, 10], max_shoulder_deg [0, 90] deg, blend_s [0, 5] s,
                    dt [1e-3, 0.1] s, com_margin_m [0, 0.1] m, seat_off_fraction [0, 1]
@@ -209,6 +210,9 @@ RANGES: dict[str, dict[str, Rule]] = {
         "cost_dt": Range(1e-3, 0.1, "s"),
         "k": Nested("CostWeights"),
         "peak_force_limit": Range(0.0, 5000.0, "N", lo_open=True, optional=True),
+        # > 0: normalised Gaussians are all > 0 everywhere, so a 0 N start would pin every
+        # weight at 0 (no pull at all)
+        "start_force_limit": Range(0.0, 5000.0, "N", lo_open=True, optional=True),
         "pull_scales": Items(Range(0.0, 5.0, lo_open=True), 1, 10),
         "pull_shifts_s": Items(Range(-1.0, 1.0, "s"), 1, 10),
         "friction_scales": Items(Range(0.0, 5.0, lo_open=True), 1, 10),
@@ -332,7 +336,8 @@ def _number_list(where: str, value: Any) -> tuple[Any, ...]:
 def _scalar(where: str, hint: Any, value: Any) -> Any:
     """Check a scalar against its field's type (int -> float is fine; bool is not a number)."""
     allowed = set(typing.get_args(hint)) if typing.get_origin(hint) is not None else {hint}
-    if type(None) in allowed and (value is None or (str not in allowed and is_none_word(value))):
+    value = none_for(hint, value)
+    if value is None and type(None) in allowed:
         return None
     if bool in allowed and isinstance(value, bool):
         return value
@@ -352,10 +357,13 @@ def _scalar(where: str, hint: Any, value: Any) -> Any:
     raise ConfigError(f"{where} must be {wanted}; got {value!r}")
 
 
-def is_none_word(value: Any) -> bool:
-    """Whether a value is the word that sets an optional field to None: ``none`` or ``null``
-    (any case), since neither TOML nor ``--set`` has a literal for it."""
-    return isinstance(value, str) and value.strip().lower() in ("none", "null")
+def none_for(hint: Any, value: Any) -> Any:
+    """``value``, or None where it is the word for None (``none`` or ``null``, any case: neither
+    TOML nor ``--set`` has a literal for it) and the field of type ``hint`` is optional and
+    takes no strings."""
+    allowed = set(typing.get_args(hint)) if typing.get_origin(hint) is not None else {hint}
+    word = isinstance(value, str) and value.strip().lower() in ("none", "null")
+    return None if word and type(None) in allowed and str not in allowed else value
 
 
 def to_dict(obj: Any) -> dict[str, Any]:

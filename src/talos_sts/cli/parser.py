@@ -143,6 +143,13 @@ def _add_optimize(sub: Any) -> None:
         "[N], time 0 at the motion's start), e.g. a measured helper's",
     )
     p.add_argument("--peak-force", type=float, default=None, help="limit per hand [N]")
+    p.add_argument(
+        "--start-force",
+        type=float,
+        default=None,
+        help="limit per hand [N], > 0, on the pull at the first step, TALOS still seated (e.g. "
+        "5: the helper takes the hands, then pulls)",
+    )
     p.add_argument("--require-stand", action="store_true", help="stand-up margin as a constraint")
     p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.npz")
     p.add_argument("--out", type=Path, required=True, help="output folder")
@@ -178,6 +185,13 @@ def _add_sweep(sub: Any) -> None:
     p.add_argument("--max-evals", type=int, default=None, help="evaluation budget per cell")
     p.add_argument("--seeds", default="0", help="comma-separated seeds, e.g. 0,1,2 (default 0)")
     p.add_argument("--peak-force", type=float, default=None, help="limit per hand [N]")
+    p.add_argument(
+        "--start-force",
+        type=float,
+        default=None,
+        help="limit per hand [N], > 0, on the pull at the first step, TALOS still seated (e.g. "
+        "5: the helper takes the hands, then pulls)",
+    )
     p.add_argument("--require-stand", action="store_true", help="stand-up margin as a constraint")
     p.add_argument(
         "--address",

@@ -29,7 +29,7 @@ from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 
-from talos_sts.config import is_none_word
+from talos_sts.config import none_for
 from talos_sts.errors import ConfigError, SolverError
 from talos_sts.optimize.checkpoint import Checkpointer, make_fingerprint
 from talos_sts.optimize.problem import ProblemSpec, check_problem
@@ -95,14 +95,8 @@ class SolverOptions:
             raise ConfigError(
                 f"unknown {cls.__name__} option(s) {', '.join(unknown)}; valid: {', '.join(names)}"
             )
-        # ``none`` (TOML and --set have no null) sets an optional option to None.
-        hints = typing.get_type_hints(cls)
-        return cls(
-            **{
-                k: None if is_none_word(v) and type(None) in typing.get_args(hints[k]) else v
-                for k, v in values.items()
-            }
-        )
+        hints = typing.get_type_hints(cls)  # ``none`` sets an optional option to None
+        return cls(**{k: none_for(hints[k], v) for k, v in values.items()})
 
 
 #: Upper bound of the solvers' size options (population sizes), so nothing huge is allocated.

@@ -119,6 +119,7 @@ def optimize_configs(
     for option, field, value in (
         ("--rbf", "m", args.rbf),
         ("--peak-force", "peak_force_limit", getattr(args, "peak_force", None)),
+        ("--start-force", "start_force_limit", getattr(args, "start_force", None)),
         ("--require-stand", "require_stand", True if getattr(args, "require_stand", 0) else None),
     ):
         if value is None:

@@ -141,7 +141,7 @@ def _file_digest(spec: str) -> str | None:
 #: out of a cell's key, so the cells of earlier sweeps keep their keys (and are reused). A field
 #: added later goes here with its default, in the same commit.
 LATER_DEFAULTS: dict[str, dict[str, Any]] = {
-    "problem": {"cost_bound_predict": False},
+    "problem": {"cost_bound_predict": False, "start_force_limit": None},
     "solver_options": {"bound_rank": None},
 }
 

@@ -30,8 +30,12 @@ accrued by any step differs between its members by less than 1e-3; all of it is 
 70 % of the rollout). :class:`AccrualReference` keeps that shape from the lowest-J candidates
 simulated in full so far: at step ``s`` the largest fraction of its J any of them had accrued,
 ``c(s) <= 1``. A candidate's J is then predicted as its lower bound divided by ``c(s)`` (at
-least the lower bound), and it stops once that prediction passes its bound, scored the
-prediction. The prediction is no bound: a candidate that accrues its J earlier than every
+least the lower bound; the weights term, known before any step, as it is), and it stops once
+that prediction passes its bound, scored the prediction (or J on its held series where that is
+more). No prediction is made before the references have accrued :data:`MIN_FRACTION` of their
+J: so early, a small difference in the seated start would be scaled up too far.
+
+The prediction is no bound: a candidate that accrues its J earlier than every
 reference would have accrued it may be stopped while its J is under its bound (estimated from
 the full default GA's 3,000 evaluations with the bound at its 10th-best member: 4.5 % of the
 candidates it stopped, all within 1.7 % of their bound), and a candidate's score then depends on
@@ -41,7 +45,9 @@ get their exact J, so the solver's best point is always one simulated in full.
 
 Stand-up constraint (``require_stand``): this module does not look at the margin. The GA gives
 no bound while any member of its population is infeasible, and with a feasible population a
-candidate above the worst member's cost ranks behind all of them whatever its margin.
+candidate above the worst member's cost ranks behind all of them whatever its margin. With a
+better member's cost as the bound (the GA's ``bound_rank``), a stopped candidate's margin is
+that of its held series, almost always infeasible (TALOS not up yet), so it is lost.
 """
 
 from __future__ import annotations
@@ -57,6 +63,8 @@ from talos_sts.robot.early_stop import Series
 REL_MARGIN = 1e-9
 #: Pulls whose accrual shape the predicted stop keeps (the lowest-J ones simulated in full).
 REFERENCE_PULLS = 10
+#: The predicted stop predicts only once the references have accrued this fraction of their J.
+MIN_FRACTION = 0.1
 
 
 class AccrualReference:
@@ -186,7 +194,7 @@ class CostBound:
         if not (finite & live.reshape(-1, self.replays).any(axis=1)).any():
             return np.zeros_like(live)
         c = None if self.reference is None else self.reference.fraction(series.steps)
-        estimate = self.lower_bound(series, rows, c if c else None)
+        estimate = self.lower_bound(series, rows, c if c and c >= MIN_FRACTION else None)
         with np.errstate(invalid="ignore"):  # NaN compares False: never stopped on it
             over = estimate * (1.0 - REL_MARGIN) > bound
         over &= live.reshape(-1, self.replays).any(axis=1)

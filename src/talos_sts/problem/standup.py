@@ -25,8 +25,8 @@ down and scores it J on its held series plus a penalty growing with how early it
 worst survivor) drops a candidate once J on its steps so far, a lower bound of its J, exceeds
 its bound (:mod:`talos_sts.problem.cost_bound`); candidates under their bound get their exact J.
 With ``cost_bound_predict`` too it drops a candidate once its J predicted from the accrual shape
-of the best pulls it has simulated in full passes its bound, and scores it that prediction
-(approximate; :mod:`talos_sts.problem.cost_bound`).
+of the best pulls it has simulated in full passes its bound, and scores it that prediction (or
+J on its held series where that is more; approximate, :mod:`talos_sts.problem.cost_bound`).
 """
 
 from __future__ import annotations
@@ -88,6 +88,10 @@ class StandUpConfig:
     # [N] per hand; None: the helper's capacity (scene.helper.capacity_per_hand_N). The
     # smaller of the two bounds every weight, and so the pull (see StandUpProblem).
     peak_force_limit: float | None = None
+    # [N] per hand, > 0; None: none. The pull at the first step, TALOS still seated at rest: a
+    # helper takes the hands, then pulls. Nominal replay only (robust design's shifted and
+    # scaled pulls start elsewhere).
+    start_force_limit: float | None = None
     require_stand: bool = False  # the stand-up success margin as a nonlinear constraint
     # Robust design (beyond the paper): every candidate pull is also simulated at these
     # strength factors and time shifts [s] (all combinations, one batch), and J is their
@@ -224,6 +228,12 @@ class StandUpProblem(BatchProblem):
         # solver, the GA's and CMA-ES's too, with no penalty that could be traded away.
         self.capacity = scene.config.helper.capacity_per_hand_N
         self.peak_limit = min(self.capacity, cfg.peak_force_limit or np.inf)
+        if cfg.start_force_limit is not None and cfg.lower > cfg.start_force_limit:
+            # the pull is a convex combination of the weights, so it is >= lower everywhere
+            raise ConfigError(
+                f"problem.lower {cfg.lower} N is above problem.start_force_limit "
+                f"{cfg.start_force_limit} N: no pull meets both; lower one of them"
+            )
         if cfg.lower >= self.peak_limit:
             raise ConfigError(
                 f"problem.lower {cfg.lower} N leaves no room under the peak limit "
@@ -233,12 +243,23 @@ class StandUpProblem(BatchProblem):
         self.upper = np.full(self.dim, min(cfg.upper, self.peak_limit))
         self.x0 = np.clip(np.full(self.dim, cfg.x0), self.lower, self.upper)
         self.n_constraints = 1 if cfg.require_stand else 0
-        if cfg.peak_force_limit is not None:
-            # f(x_k) = Φ(x_k) w <= limit at 101 phase samples, per hand: linear in w.
-            rows = self.basis.phi(np.linspace(0.0, 1.0, 101))
-            blocks = [np.kron(np.eye(2), rows)] if cfg.per_hand else [rows]
-            self.A_ub = np.vstack(blocks)
-            self.b_ub = np.full(self.A_ub.shape[0], cfg.peak_force_limit)
+        # f(x_k) = Φ(x_k) w <= limit at phase samples x_k, per hand: linear in w. The peak limit
+        # at 101 samples over the motion, the start limit at the first step's phase.
+        limits = [
+            (x, limit)
+            for x, limit in (
+                (np.linspace(0.0, 1.0, 101), cfg.peak_force_limit),
+                (self.phase[:1], cfg.start_force_limit),
+            )
+            if limit is not None
+        ]
+        if limits:
+            hands = np.eye(2 if cfg.per_hand else 1)
+            rows = [np.kron(hands, self.basis.phi(x)) for x, _ in limits]
+            self.A_ub = np.vstack(rows)
+            self.b_ub = np.concatenate(
+                [np.full(r.shape[0], limit) for r, (_, limit) in zip(rows, limits, strict=True)]
+            )
         self._initial_state = self.sim.initial_state()
         # Robust design's worlds: one model and initial state each (None: the scene's own).
         self._models: list[mujoco.MjModel] | None = None
@@ -255,8 +276,9 @@ class StandUpProblem(BatchProblem):
             self._model_states = np.stack(states)
         self.early_stop = EarlyStop.of(scene) if cfg.early_stop else None
         self.accepts_bound = cfg.cost_bound_stop  # solvers pass evaluate a bound only if True
-        # The predicted stop's accrual shape, on a grid of 20 steps (a balance chunk).
-        grid = np.unique(np.append(np.arange(20, self.n_steps, 20), self.n_steps))
+        # The predicted stop's accrual shape, on the grid of the chunk loop's checks.
+        every = self.sim.balance.config.chunk_steps if self.sim.balance else EarlyStop.chunk_steps
+        grid = np.unique(np.append(np.arange(every, self.n_steps, every), self.n_steps))
         self.reference = AccrualReference(grid) if cfg.cost_bound_predict else None
         # Of the last evaluate: the step each rollout stopped at (early stop only) and which
         # rollouts the cost bound stopped (N,); the steps simulated by every evaluate so far
@@ -435,9 +457,9 @@ class StandUpProblem(BatchProblem):
         else:
             fun, weighted = fun.mean(axis=1), weighted.mean(axis=1)
         if self.reference is not None and check is not None:
-            # stopped by a prediction: scored it (never under J on its held series)
+            # stopped by a prediction: scored it, or J on its held series where that is more
             predicted = np.isfinite(check.predicted)
-            fun = np.where(predicted, np.fmax(fun, check.predicted), fun)
+            fun = np.where(predicted, np.maximum(fun, check.predicted), fun)  # NaN stays NaN
         if self.reference is not None:
             self._learn_accrual(Xk, result, fun, n, k)
         cons = margin[:, None] if self.config.require_stand else None

@@ -136,6 +136,8 @@ class PullSummary:
     down_Ns: tuple[float, float]  # of the negative z component (a magnitude, >= 0)
     min_forward: float  # smallest forward part of the direction where the pull exceeds 1 N
     capacity_per_hand_N: float
+    start_N: tuple[float, float] = (0.0, 0.0)  # at the first step, TALOS still seated
+    max_rise_N_per_s: tuple[float, float] = (0.0, 0.0)  # fastest build-up, step to step
 
     @property
     def over_capacity(self) -> bool:
@@ -151,8 +153,10 @@ class PullSummary:
         )
         return (
             f"helper's pull: peak {left:.0f} / {right:.0f} N at {self.peak_time_s[0]:.2f} s, "
-            f"{flag}; impulse {self.impulse_Ns[0]:.0f} N s per hand: {self.forward_Ns[0]:.0f} "
-            f"forward, {self.up_Ns[0]:.0f} up, {self.down_Ns[0]:.0f} down"
+            f"{flag}; starts at {max(self.start_N):.0f} N, builds up at most "
+            f"{max(self.max_rise_N_per_s):.0f} N/s; impulse {self.impulse_Ns[0]:.0f} N s per "
+            f"hand: {self.forward_Ns[0]:.0f} forward, {self.up_Ns[0]:.0f} up, "
+            f"{self.down_Ns[0]:.0f} down"
         )
 
     def to_dict(self) -> dict[str, object]:
@@ -175,6 +179,8 @@ class PullSummary:
                 tuple(u - d for u, d in zip(self.up_Ns, self.down_Ns, strict=True))  # type: ignore[arg-type]
             ),
             "min_forward_component": self.min_forward,
+            "start_N": per_hand(self.start_N),
+            "max_rise_N_per_s": per_hand(self.max_rise_N_per_s),
         }
 
 
@@ -205,6 +211,10 @@ def summarize_pull(
         down_Ns=tuple(float(v) for v in np.clip(-world[:, :, 2], 0, None).sum(axis=0) * dt),  # type: ignore[arg-type]
         min_forward=float(fwd.min()) if fwd.size else 1.0,
         capacity_per_hand_N=float(capacity_per_hand_N),
+        start_N=(float(force[0, 0]), float(force[0, 1])) if time.size else (0.0, 0.0),
+        max_rise_N_per_s=tuple(  # type: ignore[arg-type]
+            float(v) for v in (np.diff(force, axis=0).max(axis=0, initial=0.0) / (dt or 1.0))
+        ),
     )
 
 

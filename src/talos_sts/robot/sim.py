@@ -1,11 +1,10 @@
 """The one module that steps MuJoCo: serial and batched (threaded) rollouts of the scene.
 
-Controls are precomputed: joint position targets [rad] for every step, the
-pull magnitude [N] per hand for every step and, with a helper in front, the pose of the helper's
-mocap body (its orientation is the pull's direction), planned from the targets
-(:meth:`TalosScene.pull_plan`). ``mujoco.rollout`` runs a whole batch of candidate
-pulls in C threads with no Python per step; the serial path is the same physics stepped from
-Python, kept as the reference the batched path is tested against.
+Controls are precomputed: joint position targets [rad] and the pull magnitude [N] per hand for
+every step and, with a helper in front, the pose of the helper's mocap body (its orientation is
+the pull's direction), planned from the targets (:meth:`TalosScene.pull_plan`).
+``mujoco.rollout`` runs a whole batch of candidate pulls in C threads with no Python per step;
+the serial path, the same physics stepped from Python, is the reference it is tested against.
 
 With TALOS's balance on (``scene.balance.mode = "com"``, the default, :mod:`.balance`) the
 joint targets are corrected from the measured centre of mass: the batch is rolled forward in
@@ -27,11 +26,11 @@ check sees a block); their series hold their last values. Open loop, every rollo
 is then its own call that starts from MuJoCo's warm start at the end of its previous chunk, so
 a rollout that is never dropped is, bit for bit, the one-call rollout.
 
-Model scenarios (robust design, ``rollout(..., models=...)``): each rollout may run on its
-own copy of the model (:func:`.worlds.perturbed_model`, same sizes: one ``mujoco.rollout``
-call) from its own initial state. Targets, the helper's plan and the balance controller's
-constants (weight, planned CoM) stay the nominal scene's, as a real robot knows its nominal
-model only; the controller reads each rollout's own sensors.
+Model scenarios (robust design, ``rollout(..., models=...)``): each rollout may run on its own
+copy of the model (:func:`.worlds.perturbed_model`, same sizes) from its own initial state.
+Targets, the helper's plan and the controller's constants (weight, planned CoM) stay the
+nominal scene's, as a real robot knows its nominal model only; the controller reads each
+rollout's own sensors.
 """
 
 from __future__ import annotations
@@ -286,9 +285,9 @@ class Simulator:
         else:
             if self._workers is None:
                 self._workers = ThreadPoolExecutor(self.nthread, thread_name_prefix="talos-sim")
-            try:
+            try:  # an error (set by its block) or Ctrl-C: the others stop at their next chunk
                 list(self._workers.map(lambda ab: loop.run(*ab), blocks))
-            except BaseException:  # an error or Ctrl-C: the running blocks stop at their next chunk
+            except BaseException:
                 loop.cancel.set()
                 raise
         result = self._result(loop.state, loop.sens, loop.applied[:, :, : self.scene.nu])
@@ -440,13 +439,17 @@ class _ChunkLoop:
     cancel: threading.Event  # set: the call failed or was interrupted; blocks stop unfinished
 
     def run(self, a: int, b: int) -> None:
-        """All the chunks of rows ``a:b``."""
-        sim, ctl, stop = self.sim, self.sim.balance, self.early_stop
-        if ctl is not None:
-            L = ctl.config.chunk_steps
-        else:
-            assert stop is not None
-            L = stop.chunk_steps
+        """All the chunks of rows ``a:b``. An error sets ``cancel`` at once: the other blocks stop
+        at their next chunk, however late the calling thread sees the error."""
+        try:
+            self._chunks(a, b)
+        except BaseException:
+            self.cancel.set()
+            raise
+
+    def _chunks(self, a: int, b: int) -> None:
+        sim, ctl, stop = self.sim, self.sim.balance, self.early_stop  # one of the two is on
+        L = ctl.config.chunk_steps if ctl is not None else stop.chunk_steps  # type: ignore[union-attr]
         applied, state, sens, x0 = (v[a:b] for v in (self.applied, self.state, self.sens, self.x0))
         models = None if self.models is None else self.models[a:b]
         t = state.shape[1]
@@ -484,11 +487,8 @@ class _ChunkLoop:
 def _clock(t: NDArray[np.float64], dt: float, n: int) -> NDArray[np.float64]:
     """The next ``n`` times (k, n) after times ``t`` (k,) [s], added up step by step as MuJoCo
     adds its timestep (the same bits as a rollout that ran on)."""
-    out = np.empty((t.size, n))
-    for i in range(n):
-        t = t + dt
-        out[:, i] = t
-    return out
+    steps = np.concatenate([t[:, None], np.full((t.size, n), dt)], axis=1)
+    return np.add.accumulate(steps, axis=1)[:, 1:]  # one add after the other, as MuJoCo does
 
 
 def _blocks(n: int, group: int, count: int) -> list[tuple[int, int]]:
