@@ -142,6 +142,14 @@ def _add_optimize(sub: Any) -> None:
         help="start from the least-squares RBF fit of this pull (time, force_left, force_right "
         "[N], time 0 at the motion's start), e.g. a measured helper's",
     )
+    _add_pull_limits(p)
+    p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.npz")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    _common(p)
+
+
+def _add_pull_limits(p: Any) -> None:
+    """The problem's constraints on the pull, for optimize and sweep."""
     p.add_argument("--peak-force", type=float, default=None, help="limit per hand [N]")
     p.add_argument(
         "--start-force",
@@ -151,9 +159,6 @@ def _add_optimize(sub: Any) -> None:
         "5: the helper takes the hands, then pulls)",
     )
     p.add_argument("--require-stand", action="store_true", help="stand-up margin as a constraint")
-    p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.npz")
-    p.add_argument("--out", type=Path, required=True, help="output folder")
-    _common(p)
 
 
 def _add_sweep(sub: Any) -> None:
@@ -184,15 +189,7 @@ def _add_sweep(sub: Any) -> None:
     p.add_argument("--rbf", type=int, default=6, metavar="M", help="number of RBF kernels")
     p.add_argument("--max-evals", type=int, default=None, help="evaluation budget per cell")
     p.add_argument("--seeds", default="0", help="comma-separated seeds, e.g. 0,1,2 (default 0)")
-    p.add_argument("--peak-force", type=float, default=None, help="limit per hand [N]")
-    p.add_argument(
-        "--start-force",
-        type=float,
-        default=None,
-        help="limit per hand [N], > 0, on the pull at the first step, TALOS still seated (e.g. "
-        "5: the helper takes the hands, then pulls)",
-    )
-    p.add_argument("--require-stand", action="store_true", help="stand-up margin as a constraint")
+    _add_pull_limits(p)
     p.add_argument(
         "--address",
         default=None,
