@@ -80,3 +80,35 @@ def test_the_rollout_length_is_bounded_before_allocating(scene: TalosScene) -> N
     )
     with pytest.raises(ConfigError, match="MAX_ROLLOUT_STEPS"):
         StandUpProblem(scene, long, CFG)
+
+
+class _CutShort(StandUpProblem):
+    """The stand-up problem, with Ctrl-C at its ``after``-th evaluate."""
+
+    after: int | None = None
+
+    def evaluate(self, X: np.ndarray, bound: object = None) -> object:  # type: ignore[override]
+        if self.after is not None:
+            self.after -= 1
+            if self.after < 0:
+                raise KeyboardInterrupt
+        return super().evaluate(X, bound)  # type: ignore[arg-type]
+
+
+def test_a_ga_with_the_predicted_stop_resumes_to_a_best_simulated_in_full(
+    scene: TalosScene, tmp_path: Path
+) -> None:
+    # the resumed run starts its accrual reference afresh (its replayed generations are not
+    # simulated), so it may take another path than an uninterrupted run, but a valid one
+    path, traj = tmp_path / "checkpoint.npz", _traj(scene)
+    cfg = dataclasses.replace(CFG, cost_bound_stop=True, cost_bound_predict=True)
+    opts = GAOptions(pop_size=4, max_gen=4, stall_generations=None, bound_rank=2)
+    first = _CutShort(scene, traj, cfg)
+    first.after = 2  # the first population and one generation, then Ctrl-C
+    cut = minimize(first, "ga", seed=1, options=opts, checkpoint=path)
+    assert cut.message.startswith("interrupted") and cut.nfev == 8
+    again = _CutShort(scene, traj, cfg)  # the same problem type, no Ctrl-C
+    resumed = minimize(again, "ga", seed=1, options=opts, checkpoint=path, resume=True)
+    assert (resumed.nit, resumed.nfev) == (4, 20)
+    assert again.bound_stopped > 0  # after the resume, candidates were stopped on predictions
+    assert StandUpProblem(scene, traj, CFG).evaluate(resumed.x[None]).fun[0] == resumed.fun
