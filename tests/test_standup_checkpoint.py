@@ -110,5 +110,5 @@ def test_a_ga_with_the_predicted_stop_resumes_to_a_best_simulated_in_full(
     again = _CutShort(scene, traj, cfg)  # the same problem type, no Ctrl-C
     resumed = minimize(again, "ga", seed=1, options=opts, checkpoint=path, resume=True)
     assert (resumed.nit, resumed.nfev) == (4, 20)
-    assert again.bound_stopped > 0  # after the resume, candidates were stopped on predictions
+    assert again.bound_stopped > 0  # the stop works after the resume too
     assert StandUpProblem(scene, traj, CFG).evaluate(resumed.x[None]).fun[0] == resumed.fun
