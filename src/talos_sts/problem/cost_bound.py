@@ -35,13 +35,13 @@ that prediction passes its bound, scored the prediction (or J on its held series
 more). No prediction is made before the references have accrued :data:`MIN_FRACTION` of their
 J: so early, a small difference in the seated start would be scaled up too far.
 
-The prediction is no bound: a candidate that accrues its J earlier than every
-reference would have accrued it may be stopped while its J is under its bound (estimated from
-the full default GA's 3,000 evaluations with the bound at its 10th-best member: 4.5 % of the
-candidates it stopped, all within 1.7 % of their bound), and a candidate's score then depends on
-what was simulated before it (a resumed run starts a new reference, so it is not bit for bit an
-uninterrupted one). Candidates never stopped still
-get their exact J, so the solver's best point is always one simulated in full.
+The prediction is no bound: a candidate that accrues its J earlier than every reference would
+have accrued it may be stopped while its J is under its bound (estimated from the full default
+GA's 3,000 evaluations with the bound at its 10th-best member: 4.5 % of the candidates it
+stopped, all within 1.7 % of their bound), and a candidate's score then depends on what was
+simulated before it (a resumed run starts a new reference, so it is not bit for bit an
+uninterrupted one). Candidates never stopped still get their exact J, so the solver's best point
+is always one simulated in full.
 
 Stand-up constraint (``require_stand``): this module does not look at the margin. The GA gives
 no bound while any member of its population is infeasible, and with a feasible population a
@@ -77,9 +77,9 @@ class AccrualReference:
     :data:`REFERENCE_PULLS` candidates of lowest ``fun`` are kept, each once (``key``: the
     candidate's weights as bytes; a point evaluated again, e.g. ``x0`` before a GA's first
     population, is not kept twice, so the same points give the same reference in any order).
-    ``fraction(s)``: the largest fraction of its accruing J that any
-    kept replay had accrued by the first grid step at or after ``s`` (so no less than by ``s``:
-    the prediction errs toward the lower bound); ``None`` while none is kept.
+    ``fraction(s)``: the largest fraction of its accruing J that any kept replay had accrued by
+    the first grid step at or after ``s`` (so no less than by ``s``: the prediction errs toward
+    the lower bound); ``None`` while none is kept.
     """
 
     def __init__(self, steps: NDArray[np.int64], size: int = REFERENCE_PULLS) -> None:
