@@ -100,7 +100,8 @@ def is_recording(spec: str) -> bool:
         return False
     path = Path(spec)
     if path.suffix.lower() == ".csv" and path.exists():
-        return "leg_left_4_joint" not in path.read_text().split("\n", 1)[0]
+        with path.open() as f:  # the header only: an Optitrack export can be tens of MB
+            return "leg_left_4_joint" not in f.readline()
     return True
 
 

@@ -159,7 +159,7 @@ class CostBound:
         self.reference = reference
         n_rows = self.bound.size * self.replays
         self.known = np.zeros(n_rows) if known is None else np.asarray(known, dtype=np.float64)
-        self.stopped_at = np.full(self.bound.size * self.replays, -1, dtype=np.int64)
+        self.stopped_at = np.full(n_rows, -1, dtype=np.int64)
         self.predicted = np.full(self.bound.size, np.nan)
 
     @property
@@ -190,14 +190,13 @@ class CostBound:
         if a % self.replays or b % self.replays:
             raise ValueError(f"rows {a}:{b} split a candidate's {self.replays} replays")
         bound = self.bound[a // self.replays : b // self.replays]
-        finite = np.isfinite(bound)
-        if not (finite & live.reshape(-1, self.replays).any(axis=1)).any():
+        running = live.reshape(-1, self.replays).any(axis=1)  # candidates with a live replay
+        if not (np.isfinite(bound) & running).any():
             return np.zeros_like(live)
         c = None if self.reference is None else self.reference.fraction(series.steps)
         estimate = self.lower_bound(series, rows, c if c and c >= MIN_FRACTION else None)
         with np.errstate(invalid="ignore"):  # NaN compares False: never stopped on it
-            over = estimate * (1.0 - REL_MARGIN) > bound
-        over &= live.reshape(-1, self.replays).any(axis=1)
+            over = (estimate * (1.0 - REL_MARGIN) > bound) & running
         drop = np.repeat(over, self.replays) & live
         self.stopped_at[a:b][drop] = series.steps
         self.predicted[a // self.replays : b // self.replays][over] = estimate[over]

@@ -136,8 +136,8 @@ class PullSummary:
     down_Ns: tuple[float, float]  # of the negative z component (a magnitude, >= 0)
     min_forward: float  # smallest forward part of the direction where the pull exceeds 1 N
     capacity_per_hand_N: float
-    start_N: tuple[float, float] = (0.0, 0.0)  # at the first step, TALOS still seated
-    max_rise_N_per_s: tuple[float, float] = (0.0, 0.0)  # fastest build-up, step to step
+    start_N: tuple[float, float]  # at the first step, TALOS still seated
+    max_rise_N_per_s: tuple[float, float]  # fastest build-up, step to step
 
     @property
     def over_capacity(self) -> bool:
